@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 import cascade_tune as cst
 from cascade_tune import drive
 from cascade_tune.mechanics import axis_chain
-from cascade_tune.plant import derivative
+from cascade_tune.plant import PK, derivative
 
 
 @pytest.fixture(scope="module")
@@ -146,22 +146,32 @@ def test_step_at_first_sample_starts_at_rest(machine):
     assert r["v_table"][0] == 0.0 and r["x_table"][0] == 0.0
 
 
-def test_written_out_nonlinear_rest_equals_generic_definition(machine):
-    """The fast hand-written remainder equals f(x,u) - A0 x - B0 u (the reference)."""
+def test_plant_step_is_etd2_of_the_linear_part_plus_remainder(machine):
+    """The step written with f alone equals the textbook ETD2 (Cox & Matthews 2002) with the
+    remainder g = f - A0 x - B0 u: x_p = Phi x + G0 (B0 u + g(x)),
+    x+ = x_p + G1 (g(x_p) - g(x)) / dt."""
     rng = np.random.default_rng(3)
     for name in ("x", "y"):
         ax = machine.axes[name].replace(**{"motor.L_q": 7e-3, "table.viscous": 50.0})
         dm = drive.drive_model(ax)
         P = dm.plant
         n = P.n_states
+
+        def g(x, u, P=P, dm=dm):
+            return derivative(P, x, u) - dm.A0 @ x - dm.B0 @ u
+
         for _ in range(20):
             x = rng.normal(size=n) * np.r_[5, 5, np.ones(P.n_mass), 50 * np.ones(P.n_mass)]
-            u = rng.normal(size=3) * [100, 100, 500]
-            g_ref, g_fast, f = np.zeros(n), np.zeros(n), np.zeros(n)
-            drive._residual(x, u, P.pk, P.J, P.k, P.d, dm.A0, dm.B0, f, g_ref)
-            drive._nonlinear_rest(x, P.pk, P.J, g_fast)
-            scale = np.abs(f).max()
-            np.testing.assert_allclose(g_fast, g_ref, rtol=0, atol=1e-10 * scale)
+            ua, ub, F = rng.normal(size=3) * [100, 100, 500]
+            dm.x[:] = x
+            xs = _open_loop(dm, 1, ua, ub, F)
+            th = P.pk[PK.p] * (x[2] + 0.5 * dm.dt * x[2 + P.n_mass])
+            u = np.array([np.cos(th) * ua + np.sin(th) * ub, -np.sin(th) * ua + np.cos(th) * ub,
+                          F])
+            xp = dm.Phi @ x + dm.G0 @ (dm.B0 @ u + g(x, u))
+            x_ref = xp + dm.G1 @ (g(xp, u) - g(x, u)) / dm.dt
+            scale = np.abs(x_ref - x).max()
+            np.testing.assert_allclose(xs[1], x_ref, rtol=0, atol=1e-9 * scale)
 
 
 def test_controller_integrators_are_recorded_and_hold_the_steady_torque(machine):

@@ -43,11 +43,13 @@ def _assert_rel(M_lin, M_hand, rtol):
     np.testing.assert_array_less(np.abs(M_lin - M_hand) / scale, rtol)
 
 
+@pytest.mark.parametrize("v", [V_FEED, 0.5])  # feed and rapid traverse (v >> v_friction)
 @pytest.mark.parametrize("rigid", [False, True])
-def test_linearize_axis_nlsys_equals_hand_built(machine, rigid):
-    """control.linearize of the nonlinear axis == plant_ss (linear_matrices) at constant feed."""
+def test_linearize_axis_nlsys_equals_hand_built(machine, rigid, v):
+    """control.linearize (finite differences) of the nonlinear axis == plant_ss
+    (complex-step Jacobian of the same right-hand side) at constant feed."""
     p = axis_plant(machine.axes["x"], rigid=rigid)
-    op = operating_point(p, v=V_FEED, F_L=-200.0)
+    op = operating_point(p, v=v, F_L=-200.0)
     L = ct.linearize(axis_nlsys(p), op.x, op.u)
     P = plant_ss(p, op.x, friction=True)
     _assert_rel(L.A, P.A, 1e-6)
@@ -55,6 +57,33 @@ def test_linearize_axis_nlsys_equals_hand_built(machine, rigid):
     _assert_rel(L.C, P.C[:7], 1e-6)  # a_t is an extra output of plant_ss
     np.testing.assert_array_equal(L.D, P.D[:7])
     assert list(P.state_labels) == p.state_names
+
+
+@pytest.mark.parametrize("rigid", [False, True])
+def test_operating_point_balances_the_losses(machine, rigid):
+    """Steady feed (eqs. 6-11, 15-17 with d/dt = 0): k_T i_q = B w + (M_P + M_F) sgn w
+    + r/eta (mu m g sgn v + c_v v - F_L), u_q = R i_q + p w psi_pm, u_d = -p w L_q i_q
+    (i_d = 0), and every spring carries the loads beyond it."""
+    ax = machine.axes["y"].replace(**{"table.viscous": 50.0, "motor.L_q": 7e-3})
+    p = axis_plant(ax, rigid=rigid)
+    v, F_L = 0.05, -300.0
+    op = operating_point(p, v=v, F_L=F_L)
+    m, s, t = ax.motor, ax.screw, ax.table
+    w = v / ax.r
+    sg = math.tanh(v / t.v_friction)
+    M = (m.B * w + (s.preload_torque + s.bearing_torque) * sg
+         + ax.r / s.efficiency * (t.mu * t.mass * 9.80665 * sg + t.viscous * v - F_L))
+    assert op.torque == pytest.approx(M, rel=1e-12)
+    assert op.x[1] == pytest.approx(M / m.k_T, rel=1e-12) and op.x[0] == 0.0
+    assert op.u[1] == pytest.approx(m.R_s * op.x[1] + m.pole_pairs * w * m.psi_pm, rel=1e-12)
+    assert op.u[0] == pytest.approx(-m.pole_pairs * w * m.L_q * op.x[1], rel=1e-12)
+    N = p.n_mass
+    np.testing.assert_allclose(op.x[2 + N:], w)
+    assert op.x[2 + N - 1] == 0.0
+    if not rigid:  # the last spring carries the table's load: guide friction, viscous, F_L
+        F_table = t.mu * t.mass * 9.80665 * sg + t.viscous * v - F_L
+        twist = op.x[2 + N - 2] - op.x[2 + N - 1]
+        assert p.k[-1] * twist == pytest.approx(ax.r / s.efficiency * F_table, rel=1e-9)
 
 
 def test_linearize_pmsm_nlsys_equals_hand_built(machine):

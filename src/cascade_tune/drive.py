@@ -15,17 +15,20 @@ The axis is stepped at a fixed ``dt`` (default 0.1 ms, as the paper). Per step `
    command goes through inverse Park (eq. 5) with angle advance ``omega_e (n_d + 1/2) T_c`` and
    a computation delay of ``n_d = delay_samples`` current samples; the converter holds the
    alpha-beta voltage and the motor sees it through Park (eq. 4) at the rotor angle.
-4. **Plant** (:mod:`cascade_tune.plant`): exact zero-order-hold discretisation of the linear
-   part ``A0`` (electrical, back-EMF, torque constant, chain; Van Loan 1978 block exponential)
-   and the nonlinear remainder ``g(x) = f(x,u) - A0 x - B0 u`` (omega-cross-coupling,
-   reluctance torque, friction) by second-order exponential time differencing (ETD2, Cox &
-   Matthews 2002). The undamped linear chain is therefore integrated exactly (energy
-   conserved to round-off) and the 1154 Hz mode at ``omega dt ~ 0.73`` is neither damped nor
-   detuned, which explicit Euler and RK4 would do.
+4. **Plant** (:mod:`cascade_tune.plant`, whose ``_derivative`` is the one definition of the
+   axis equations): exact zero-order-hold discretisation of the linear part ``A0`` (electrical,
+   back-EMF, torque constant, chain; the Jacobian of the plant at standstill without Coulomb
+   friction; Van Loan 1978 block exponential) and the nonlinear remainder
+   ``g(x) = f(x,u) - A0 x - B0 u`` (omega-cross-coupling, reluctance torque, friction) by
+   second-order exponential time differencing (ETD2, Cox & Matthews 2002), written in terms
+   of ``f`` alone (:func:`_plant_step`). The undamped linear chain is therefore integrated
+   exactly (energy conserved to round-off) and the 1154 Hz mode at ``omega dt ~ 0.73`` is
+   neither damped nor detuned, which explicit Euler and RK4 would do.
 
 The compiled kernels take flat arrays only so that :mod:`cascade_tune.cosim` can interleave
-two axes and the milling process inside one compiled loop. :func:`reference_step` is a
-readable NumPy transcription of the same step, for tests.
+two axes and the milling process inside one compiled loop. The controller
+(:func:`_controller`) and the plant step (:func:`_plant_step`) are separate kernels that
+:func:`axis_step` calls in turn.
 """
 
 from __future__ import annotations
@@ -37,19 +40,14 @@ import numpy as np
 import scipy.linalg
 
 from ._jit import njit
+from .motor import _torque
 from .params import Axis, CascadeGains
 from .plant import (
-    PK_M_PF,
     AxisPlant,
-    PK_F_c,
-    PK_i_screw,
-    PK_i_table,
     PK_L_d,
     PK_L_q,
     PK_p,
-    PK_r,
-    PK_r_eta,
-    PK_v_f,
+    PK_psi_pm,
     _derivative,
     axis_plant,
     linear_matrices,
@@ -91,20 +89,6 @@ def signal_names(chain_names) -> list[str]:
 
 
 # ------------------------------------------------------------------ compiled step
-@njit(cache=True)
-def _residual(x, u, pk, J, k, d, A0, B0, f, g):
-    """g = f(x, u) - A0 x - B0 u (the nonlinear remainder), using f as scratch."""
-    _derivative(x, u, pk, J, k, d, f)
-    n = x.shape[0]
-    for i in range(n):
-        s = f[i]
-        for j in range(n):
-            s -= A0[i, j] * x[j]
-        for j in range(3):
-            s -= B0[i, j] * u[j]
-        g[i] = s
-
-
 @njit(cache=True)
 def _controller(k, x, cs, x_ref, v_ref, cp, N):
     """Position P, speed PI, current PI at their sample instants (module docstring)."""
@@ -175,40 +159,15 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
 
 
 @njit(cache=True)
-def _nonlinear_rest(x, pk, J, g):
-    """g = f(x, u) - A0 x - B0 u written out: the terms of :func:`plant._derivative` that
-    are not in its linear part at the origin (``linear_matrices(friction=False)``).
-
-    omega-cross-coupling (eqs. 6-9), reluctance torque (corrected eq. 10), regularised
-    Coulomb friction of the guides and of the screw drag (eqs. 16-17). ``_residual`` is the
-    generic (slow) definition; a test checks that both agree.
-    """
-    N = J.shape[0]
-    n = x.shape[0]
-    for i in range(n):
-        g[i] = 0.0
-    L_d = pk[PK_L_d]
-    L_q = pk[PK_L_q]
-    p = pk[PK_p]
-    w_e = p * x[2 + N]
-    g[0] = w_e * L_q * x[1] / L_d
-    g[1] = -w_e * L_d * x[0] / L_q
-    g[2 + N] = 1.5 * p * (L_d - L_q) * x[0] * x[1] / J[0]
-    r = pk[PK_r]
-    v_f = pk[PK_v_f]
-    it = int(pk[PK_i_table])
-    i_s = int(pk[PK_i_screw])
-    g[2 + N + it] -= pk[PK_r_eta] * pk[PK_F_c] * math.tanh(r * x[2 + N + it] / v_f) / J[it]
-    g[2 + N + i_s] -= pk[PK_M_PF] * math.tanh(r * x[2 + N + i_s] / v_f) / J[i_s]
-
-
-@njit(cache=True)
-def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f, g0, g1, xp):
+def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f0, f1, xp, h):
     """Advance the plant by dt with the held converter voltage and load (ETD2).
 
-    ``x+ = Phi x + G0 (B0 u + g(x)) + G1 (g(x_p) - g(x)) / dt`` with the predictor
-    ``x_p = Phi x + G0 (B0 u + g(x))`` (Cox & Matthews 2002, ETD2 in predictor form).
-    ``f`` is scratch.
+    ETD2 in predictor form (Cox & Matthews 2002) for ``dx/dt = A0 x + B0 u + g(x)`` is
+    ``x_p = Phi x + G0 (B0 u + g(x))``, ``x+ = x_p + G1 (g(x_p) - g(x)) / dt``. With
+    ``A0 G0 = Phi - I`` it needs only the full right-hand side ``f = _derivative``:
+    ``x_p = x + G0 f(x)``, ``x+ = x_p + G1 (f(x_p) - Phi f(x)) / dt`` (same cost, and no
+    remainder ``g`` to write out). ``A0, B0`` are the linear part that ``Phi, G0, G1``
+    discretise (not used here). ``f0, f1, xp, h`` are scratch.
     """
     N = J.shape[0]
     n = x.shape[0]
@@ -219,22 +178,23 @@ def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f, g0, g1, 
     u[0] = c * cs[CS_ua] + s * cs[CS_ub]
     u[1] = -s * cs[CS_ua] + c * cs[CS_ub]
     u[2] = F_L
-    _nonlinear_rest(x, pk, J, g0)
-    for j in range(n):  # f = B0 u + g0
-        f[j] = g0[j] + B0[j, 0] * u[0] + B0[j, 1] * u[1] + B0[j, 2] * u[2]
+    _derivative(x, u, pk, J, k, d, f0)
     for i in range(n):
-        acc = 0.0
+        acc = x[i]
+        phf = 0.0
         for j in range(n):
-            acc += Phi[i, j] * x[j] + G0[i, j] * f[j]
+            acc += G0[i, j] * f0[j]
+            phf += Phi[i, j] * f0[j]
         xp[i] = acc
-    _nonlinear_rest(xp, pk, J, g1)
+        h[i] = phf
+    _derivative(xp, u, pk, J, k, d, f1)
     inv_dt = 1.0 / cp[CP_dt]
     for j in range(n):
-        f[j] = (g1[j] - g0[j]) * inv_dt
+        f1[j] = (f1[j] - h[j]) * inv_dt
     for i in range(n):
         acc = xp[i]
         for j in range(n):
-            acc += G1[i, j] * f[j]
+            acc += G1[i, j] * f1[j]
         x[i] = acc
 
 
@@ -263,8 +223,7 @@ def _record(rec, x, x_old, cs, u, x_ref, F_L, pk, J, cp, N):
     rec[b + 1] = x_old[1]
     rec[b + 2] = u[0]
     rec[b + 3] = u[1]
-    rec[b + 4] = 1.5 * cp[CP_p] * (cp[CP_psi] * x_old[1]
-                                   + (cp[CP_Ld] - cp[CP_Lq]) * x_old[0] * x_old[1])
+    rec[b + 4] = _torque(pk[PK_p], pk[PK_L_d], pk[PK_L_q], pk[PK_psi_pm], x_old[0], x_old[1])
     rec[b + 5] = r * (x[2 * N + 1] - x_old[2 * N + 1]) / cp[CP_dt]
     rec[b + 6] = cs[CS_ex]
     rec[b + 7] = cs[CS_wref]

@@ -1,9 +1,9 @@
 """Linear models of the cascade-controlled feed axis (python-control, named signals).
 
 Every model here is built from the same parameters and the same equations as the nonlinear
-drive: the motor + chain plant is :func:`cascade_tune.plant.linear_matrices` (the analytic
-Jacobian of the nonlinear plant), never retyped; the controller structure is the one of the
-discrete drive (:mod:`cascade_tune.drive`, DESIGN 1)::
+drive: the motor + chain plant is :func:`cascade_tune.plant.linear_matrices` (the exact,
+complex-step Jacobian of the nonlinear plant's right-hand side), never retyped; the controller
+structure is the one of the discrete drive (:mod:`cascade_tune.drive`, DESIGN 1)::
 
     position P     omega* = (K_v (x* - x_meas) + k_ff v*) / r,
                    x_meas = r theta_motor ("motor") or r theta_table ("table")
@@ -61,6 +61,7 @@ import numpy as np
 
 from .params import Axis, CascadeGains, ControllerConfig
 from .plant import (
+    NLSYS_OUTPUTS,
     PK,
     AxisPlant,
     OperatingPoint,
@@ -98,7 +99,7 @@ __all__ = [
     "CascadeEvaluator",
 ]
 
-PLANT_OUTPUTS = ["i_d", "i_q", "omega_m", "x_m", "x_t", "v_t", "M_M", "a_t"]
+PLANT_OUTPUTS = [*NLSYS_OUTPUTS, "a_t"]
 
 
 def default_omega(f_min: float = 0.1, f_max: float = 3000.0, n: int = 2400) -> np.ndarray:

@@ -39,13 +39,13 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _torque(p, L_d, L_q, psi_pm, i_d, i_q):
     """Corrected eq. 10: M = 3/2 p (psi_pm i_q + (L_d - L_q) i_d i_q)."""
     return 1.5 * p * (psi_pm * i_q + (L_d - L_q) * i_d * i_q)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _di_dq(R_s, L_d, L_q, psi_pm, p, i_d, i_q, omega_m, u_d, u_q):
     """Eqs. 6-9 solved for the current derivatives (constant inductances)."""
     w_e = p * omega_m

@@ -1,9 +1,20 @@
 """The continuous-time nonlinear plant of one feed axis: PMSM (dq) + torsional chain + loads.
 
-This module writes the axis physics once. The compiled right-hand side :func:`_derivative`
-is called by the discrete drive (:mod:`cascade_tune.drive`) and by the python-control
-``nlsys`` of :func:`axis_nlsys`; :func:`linear_matrices` is its analytic Jacobian, used by
-the linear models (:mod:`cascade_tune.linear`) and checked against ``control.linearize``.
+This module writes the axis physics once, in the compiled right-hand side
+:func:`_derivative` (which calls the motor equations of :mod:`cascade_tune.motor`). Everything
+else is derived from it, nothing is typed again:
+
+* the python-control ``nlsys`` (:func:`axis_nlsys`) calls it;
+* its Jacobian (:func:`linear_matrices`, used by :mod:`cascade_tune.linear` and, at
+  standstill without Coulomb friction, as the linear part ``A0, B0`` that the drive
+  discretises exactly) is the **complex-step derivative** of the same kernel: ``f`` is
+  analytic (polynomials and ``tanh``), so ``Im f(x + i h e_j) / h`` is exact to round-off
+  for any tiny ``h`` -- no finite-difference step to tune, and no hand-derived Jacobian to
+  keep consistent. (Automatic differentiation would need a new dependency; a symbolic build
+  step a generated file to keep in sync.) A test compares it with ``control.linearize``;
+* the discrete drive step (:func:`cascade_tune.drive._plant_step`) evaluates ``f`` itself and
+  never the remainder ``f - A0 x - B0 u`` explicitly;
+* the steady state (:func:`operating_point`) is the root of ``f``'s current and speed rows.
 
 State ``x = [i_d, i_q, theta_0 .. theta_{N-1}, omega_0 .. omega_{N-1}]`` (currents in A,
 mechanical angles of the chain's inertias in rad, speeds in rad/s; inertia 0 is the motor
@@ -25,14 +36,17 @@ The paper applies eq. 15 with ``1/eta`` regardless of the direction of power flo
 
 from __future__ import annotations
 
+import cmath
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import types
+from numba.extending import overload
 
 from ._jit import njit
 from .mechanics import Chain, axis_chain
-from .motor import _di_dq, _torque, steady_state_voltages
+from .motor import _di_dq, _torque
 from .params import G_GRAVITY, Axis
 
 __all__ = [
@@ -129,9 +143,33 @@ def axis_plant(axis: Axis, rigid: bool = False) -> AxisPlant:
     )
 
 
-@njit(cache=True)
+def _tanh(z):
+    """``tanh`` of a real or complex scalar, usable inside the kernels.
+
+    In compiled code the real version is ``math.tanh`` and the complex one ``cmath.tanh``
+    (numba's ``np.tanh`` drops the tiny imaginary part of a complex step and overflows to
+    NaN for large real parts), so :func:`_derivative` runs on both.
+    """
+    return cmath.tanh(z) if isinstance(z, complex) else math.tanh(z)
+
+
+@overload(_tanh)
+def _tanh_overload(z):
+    if isinstance(z, types.Complex):
+        return lambda z: cmath.tanh(z)
+    return lambda z: math.tanh(z)
+
+
+@njit(cache=True, inline="always")
 def _derivative(x, u, pk, J, k, d, out):
-    """Right-hand side of the axis plant (module docstring), written into ``out``."""
+    """``dx/dt = f(x, u)`` of the axis plant (module docstring), written into ``out``.
+
+    The one definition of the axis physics. It is analytic in ``x`` and ``u`` (``tanh``, no
+    ``abs`` or branches on the state), so it also runs on complex arrays: that is how the
+    exact Jacobian is obtained (:func:`linear_matrices`). Inlined into its callers
+    (``inline="always"``, as the motor kernels): the drive step calls it twice per step and a
+    call costs more than its arithmetic.
+    """
     N = J.shape[0]
     p = pk[PK_p]
     w_m = x[2 + N]
@@ -151,9 +189,9 @@ def _derivative(x, u, pk, J, k, d, out):
     v_f = pk[PK_v_f]
     it = int(pk[PK_i_table])
     v = r * x[2 + N + it]
-    out[2 + N + it] += pk[PK_r_eta] * (u[2] - pk[PK_F_c] * math.tanh(v / v_f) - pk[PK_c_v] * v)
+    out[2 + N + it] += pk[PK_r_eta] * (u[2] - pk[PK_F_c] * _tanh(v / v_f) - pk[PK_c_v] * v)
     i_s = int(pk[PK_i_screw])
-    out[2 + N + i_s] -= pk[PK_M_PF] * math.tanh(r * x[2 + N + i_s] / v_f)
+    out[2 + N + i_s] -= pk[PK_M_PF] * _tanh(r * x[2 + N + i_s] / v_f)
     for i in range(N):
         out[2 + N + i] /= J[i]
 
@@ -166,8 +204,38 @@ def derivative(plant: AxisPlant, x, u) -> np.ndarray:
     return out
 
 
+#: Imaginary step of the complex-step derivative. Any tiny value works: the derivative is the
+#: imaginary part over the step, with no difference of nearly equal numbers (Squire & Trapp,
+#: *SIAM Review* 40 (1998) 110-112; Martins, Sturdza & Alonso, *ACM TOMS* 29 (2003) 245-262).
+_H_CS = 1e-30
+
+
+def _complex_step(fun, x0, n_out: int) -> np.ndarray:
+    """Jacobian ``d fun / d x`` at real ``x0`` by the complex step, ``Im f(x + ih e_j) / h``.
+
+    Exact to round-off for a function analytic in ``x`` (error ``O(h^2)`` with ``h = 1e-30``),
+    unlike a finite difference, whose step trades truncation against cancellation.
+    ``fun(z, out)`` writes its ``n_out`` complex values into ``out``.
+    """
+    x0 = np.asarray(x0, float)
+    Jac = np.empty((n_out, x0.size))
+    out = np.empty(n_out, complex)
+    for j in range(x0.size):
+        z = x0.astype(complex)
+        z[j] += 1j * _H_CS
+        fun(z, out)
+        Jac[:, j] = out.imag / _H_CS
+    return Jac
+
+
 def linear_matrices(plant: AxisPlant, x0=None, friction: bool = True):
-    """Analytic Jacobian ``(A, B)`` of :func:`_derivative` at the state ``x0``.
+    """Exact Jacobian ``(A, B)`` of :func:`_derivative` at the state ``x0``.
+
+    Derived from :func:`_derivative` itself by the complex step (:func:`_complex_step`),
+    so a change of the plant equations changes the linear models with it; the cross-check
+    against ``control.linearize`` (finite differences of :func:`axis_nlsys`) is a test.
+    ``f`` is affine in ``u`` with constant coefficients, so ``A`` and ``B`` do not depend on
+    the input.
 
     Parameters
     ----------
@@ -177,7 +245,9 @@ def linear_matrices(plant: AxisPlant, x0=None, friction: bool = True):
     friction : bool
         Include the slope of the regularised Coulomb friction (``True``: exact Jacobian; at
         standstill it is the large ``F_c / v_friction``, at constant feed nearly zero).
-        ``False``: the friction-free linear part, as used by the drive's exact discretisation.
+        ``False``: the Jacobian of the same equations with the Coulomb amplitudes ``F_c``
+        and ``M_P + M_F`` set to zero; at the origin this is the linear part ``A0, B0``
+        that the drive discretises exactly.
 
     Returns
     -------
@@ -185,48 +255,16 @@ def linear_matrices(plant: AxisPlant, x0=None, friction: bool = True):
     B : ndarray, (n, 3)
         Inputs ``u_d, u_q, F_L``.
     """
-    pk, J, k, d = plant.pk, plant.J, plant.k, plant.d
-    N = len(J)
-    n = 2 + 2 * N
+    n = plant.n_states
     x0 = np.zeros(n) if x0 is None else np.asarray(x0, float)
-    R, Ld, Lq, psi, p = pk[PK.R_s], pk[PK.L_d], pk[PK.L_q], pk[PK.psi_pm], pk[PK.p]
-    i_d, i_q, w = x0[0], x0[1], x0[2 + N]
-    A = np.zeros((n, n))
-    B = np.zeros((n, 3))
-    # electrical, eqs. 6-9, 12
-    A[0, 0] = -R / Ld
-    A[0, 1] = p * w * Lq / Ld
-    A[0, 2 + N] = p * Lq * i_q / Ld
-    A[1, 0] = -p * w * Ld / Lq
-    A[1, 1] = -R / Lq
-    A[1, 2 + N] = -p * (Ld * i_d + psi) / Lq
-    B[0, 0] = 1 / Ld
-    B[1, 1] = 1 / Lq
-    # kinematics
-    for i in range(N):
-        A[2 + i, 2 + N + i] = 1.0
-    # torque, corrected eq. 10
-    A[2 + N, 0] = 1.5 * p * (Ld - Lq) * i_q / J[0]
-    A[2 + N, 1] = 1.5 * p * (psi + (Ld - Lq) * i_d) / J[0]
-    A[2 + N, 2 + N] -= pk[PK.B] / J[0]
-    # chain
-    Kc = Chain._tridiag(k, N)
-    Dc = Chain._tridiag(d, N)
-    A[2 + N:, 2:2 + N] -= Kc / J[:, None]
-    A[2 + N:, 2 + N:] -= Dc / J[:, None]
-    # loads
-    r, v_f = pk[PK.r], pk[PK.v_f]
-    it, i_s = int(pk[PK.i_table]), int(pk[PK.i_screw])
-    B[2 + N + it, 2] = pk[PK.r_eta] / J[it]
-    A[2 + N + it, 2 + N + it] -= pk[PK.r_eta] * pk[PK.c_v] * r / J[it]
-    if friction:
-        v = r * x0[2 + N + it]
-        A[2 + N + it, 2 + N + it] -= (
-            pk[PK.r_eta] * pk[PK.F_c] * r / v_f / np.cosh(v / v_f) ** 2 / J[it]
-        )
-        vs = r * x0[2 + N + i_s]
-        A[2 + N + i_s, 2 + N + i_s] -= pk[PK.M_PF] * r / v_f / np.cosh(vs / v_f) ** 2 / J[i_s]
-    return A, B
+    pk = plant.pk
+    if not friction:
+        pk = pk.copy()
+        pk[PK.F_c] = pk[PK.M_PF] = 0.0
+    J, k, d = plant.J, plant.k, plant.d
+    xu = np.concatenate([x0, np.zeros(3)])
+    Jac = _complex_step(lambda z, out: _derivative(z[:n], z[n:], pk, J, k, d, out), xu, n)
+    return Jac[:, :n], Jac[:, n:]
 
 
 @dataclass(frozen=True)
@@ -242,75 +280,88 @@ class OperatingPoint:
 def operating_point(plant: AxisPlant, v: float, F_L: float = 0.0) -> OperatingPoint:
     """The steady state of the plant at constant table speed ``v`` (m/s), ``i_d = 0``.
 
-    All inertias turn at ``omega = v / r``; each spring carries the load torques downstream
-    of it; the motor torque balances all losses (eqs. 11, 15-17); the voltages follow from
-    eqs. 6-9 in steady state. Angles are referred to a table angle of zero at ``t = 0``.
+    All inertias turn at ``omega = v / r`` and the current, the spring twists and the
+    voltages are those that make the current and speed derivatives of :func:`_derivative`
+    vanish (eqs. 6-11, 15-17 in steady state: the motor torque balances all losses, each
+    spring carries the load torques downstream of it). With ``i_d = 0`` and the speeds fixed
+    these rows are affine in the unknowns ``(i_q, theta_0 .. theta_{N-2}, u_d, u_q)``, so one
+    Newton step with the exact Jacobian (:func:`linear_matrices`) solves them; the loop
+    checks the residual. Angles are referred to a table angle of zero at ``t = 0``.
     """
-    pk, J, k = plant.pk, plant.J, plant.k
-    N = len(J)
-    r, v_f = pk[PK.r], pk[PK.v_f]
-    w = v / r
-    loads = np.zeros(N)  # external torques on each inertia (besides motor torque)
-    loads[0] -= pk[PK.B] * w
-    it, i_s = int(pk[PK.i_table]), int(pk[PK.i_screw])
-    loads[it] += pk[PK.r_eta] * (F_L - pk[PK.F_c] * math.tanh(v / v_f) - pk[PK.c_v] * v)
-    loads[i_s] -= pk[PK.M_PF] * math.tanh(r * w / v_f)
-    M = -loads.sum()
-    theta = np.zeros(N)
-    for i in range(N - 1, 0, -1):
-        # spring i-1 transmits the torque needed by inertias i..N-1
-        t_spring = -loads[i:].sum()
-        theta[i - 1] = theta[i] + t_spring / k[i - 1]
-    motor = plant.axis.motor
-    i_q = M / motor.k_T
-    u_d, u_q = steady_state_voltages(motor, w, 0.0, i_q)
-    x = np.concatenate([[0.0, i_q], theta, np.full(N, w)])
-    return OperatingPoint(x=x, u=np.array([u_d, u_q, F_L]), torque=M, v=v)
+    N = plant.n_mass
+    n = plant.n_states
+    w = v / plant.pk[PK.r]
+    x = np.concatenate([np.zeros(2 + N), np.full(N, w)])
+    u = np.array([0.0, 0.0, F_L])
+    rows = np.r_[0, 1, 2 + N:n]                  # di/dt and domega/dt
+    cols = np.r_[1, 2:2 + N - 1]                 # i_q and all angles but the table's
+    for _ in range(5):
+        A, B = linear_matrices(plant, x)
+        res = derivative(plant, x, u)[rows]
+        step = np.linalg.solve(np.hstack([A[np.ix_(rows, cols)], B[rows, :2]]), -res)
+        x[cols] += step[:len(cols)]
+        u[:2] += step[len(cols):]
+        if np.all(np.abs(step) <= 1e-12 * (1.0 + np.abs(np.r_[x[cols], u[:2]]))):
+            break
+    else:
+        raise ArithmeticError(f"operating_point: Newton did not converge at v = {v} m/s")
+    M = _torque(plant.pk[PK.p], plant.pk[PK.L_d], plant.pk[PK.L_q], plant.pk[PK.psi_pm],
+                x[0], x[1])
+    return OperatingPoint(x=x, u=u, torque=float(M), v=v)
+
+
+#: Outputs of :func:`axis_nlsys` (and of :func:`_outputs`).
+NLSYS_OUTPUTS = ("i_d", "i_q", "omega_m", "x_m", "x_t", "v_t", "M_M")
+
+
+def _outputs(x, pk, N, y):
+    """The measured signals of the plant (:data:`NLSYS_OUTPUTS`), written into ``y``.
+
+    Motor-encoder position ``x_m = r theta_0``, table position and speed ``r theta_table``,
+    ``r omega_table``, motor torque (corrected eq. 10). Analytic in ``x`` like
+    :func:`_derivative` (its Jacobian :func:`output_matrices` is a complex step).
+    """
+    r = pk[PK.r]
+    it = 2 + int(pk[PK.i_table])
+    y[0] = x[0]
+    y[1] = x[1]
+    y[2] = x[2 + N]
+    y[3] = r * x[2]
+    y[4] = r * x[it]
+    y[5] = r * x[it + N]
+    y[6] = _torque(pk[PK.p], pk[PK.L_d], pk[PK.L_q], pk[PK.psi_pm], x[0], x[1])
 
 
 def axis_nlsys(plant: AxisPlant, name: str = "axis_plant"):
     """The axis plant as a python-control ``NonlinearIOSystem`` with named signals.
 
     Inputs ``u_d, u_q, F_L``; outputs ``i_d, i_q, omega_m, x_m`` (motor-encoder position
-    ``r theta_0``), ``x_t`` (table position ``r theta_table``), ``v_t``, ``M_M``.
+    ``r theta_0``), ``x_t`` (table position ``r theta_table``), ``v_t``, ``M_M``
+    (:func:`_outputs`). The right-hand side is :func:`_derivative`.
     """
     import control
 
     N = plant.n_mass
-    r = plant.pk[PK.r]
-    it = plant.i_table
-    pk = plant.pk
 
     def updfcn(t, x, u, params):
-        out = np.empty(plant.n_states)
-        _derivative(np.asarray(x, float), np.asarray(u, float), pk, plant.J, plant.k,
-                    plant.d, out)
-        return out
+        return derivative(plant, x, u)
 
     def outfcn(t, x, u, params):
-        M = _torque(pk[PK.p], pk[PK.L_d], pk[PK.L_q], pk[PK.psi_pm], x[0], x[1])
-        return np.array([x[0], x[1], x[2 + N], r * x[2], r * x[it], r * x[it + N], M])
+        y = np.empty(len(NLSYS_OUTPUTS))
+        _outputs(np.asarray(x, float), plant.pk, N, y)
+        return y
 
     return control.nlsys(
         updfcn, outfcn, name=name, states=plant.state_names,
-        inputs=["u_d", "u_q", "F_L"],
-        outputs=["i_d", "i_q", "omega_m", "x_m", "x_t", "v_t", "M_M"],
+        inputs=["u_d", "u_q", "F_L"], outputs=list(NLSYS_OUTPUTS),
     )
 
 
 def output_matrices(plant: AxisPlant, x0=None):
-    """``(C, D)`` of :func:`axis_nlsys`'s outputs, linearised at ``x0``."""
-    N = plant.n_mass
+    """``(C, D)`` of :func:`axis_nlsys`'s outputs, linearised at ``x0`` (complex step of
+    :func:`_outputs`; the outputs do not depend on the input, ``D = 0``)."""
     n = plant.n_states
-    r = plant.pk[PK.r]
     x0 = np.zeros(n) if x0 is None else np.asarray(x0, float)
-    pk = plant.pk
-    C = np.zeros((7, n))
-    C[0, 0] = C[1, 1] = 1.0
-    C[2, 2 + N] = 1.0
-    C[3, 2] = r
-    C[4, plant.i_table] = r
-    C[5, plant.i_table + N] = r
-    C[6, 0] = 1.5 * pk[PK.p] * (pk[PK.L_d] - pk[PK.L_q]) * x0[1]
-    C[6, 1] = 1.5 * pk[PK.p] * (pk[PK.psi_pm] + (pk[PK.L_d] - pk[PK.L_q]) * x0[0])
-    return C, np.zeros((7, 3))
+    C = _complex_step(lambda z, y: _outputs(z, plant.pk, plant.n_mass, y), x0,
+                      len(NLSYS_OUTPUTS))
+    return C, np.zeros((len(NLSYS_OUTPUTS), 3))
