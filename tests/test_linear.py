@@ -1,5 +1,6 @@
 """Linear models: linear == linearised nonlinear, wiring of the cascade, exact delays, helpers."""
 
+import dataclasses
 import math
 
 import control as ct
@@ -9,14 +10,17 @@ import pytest
 import cascade_tune as cst
 from cascade_tune.linear import (
     CascadeEvaluator,
+    Margins,
     default_omega,
     delay_ss,
+    grid_peak,
     is_stable,
     linear_model,
     loop_margins,
     margins_from_response,
     motor_ss,
     plant_ss,
+    pole_damping,
     resonance,
     step_metrics,
 )
@@ -257,3 +261,64 @@ def test_exact_delay_response_of_the_whole_cascade():
     i = list(lm.cascade.output_labels).index("x_t")
     np.testing.assert_allclose(H[:, i, 2], np.squeeze(lm.frequency_response("compliance", w)),
                                rtol=1e-9)
+
+
+def test_batched_margins_and_damping_equal_python_control(machine):
+    """The vectorised margins (tuning's evaluator) equal control.stability_margins on the
+    same FRD, and the batched damping equals control.damp, on a sample of candidates.
+
+    Tolerances: the vectorised crossings interpolate linearly in log omega between grid
+    points, python-control on a spline; on a 4000-point grid both agree to ~1e-4."""
+    ax = machine.axes["x"]
+    g = ax.gains
+    w = default_omega(0.01, 4000.0, 4000)
+    ev = CascadeEvaluator(ax, omega=w)
+    rng = np.random.default_rng(7)
+    kv = g.kv * np.exp(rng.uniform(-0.7, 0.7, 4))
+    kp = g.kp * np.exp(rng.uniform(-0.5, 0.5, 4))
+    ti = g.ti * np.exp(rng.uniform(-0.5, 0.5, 4))
+    R = ev.responses(kv, kp, ti, which=("speed_open", "position_open"))
+    for loop in ("speed", "position"):
+        batch = margins_from_response(w, R[f"{loop}_open"])
+        for c in range(len(kv)):
+            ref = Margins.from_frd(ct.frd(R[f"{loop}_open"][c], w))
+            assert batch["phase_margin_deg"][c] == pytest.approx(ref.phase_margin_deg, abs=0.01)
+            assert batch["crossover_hz"][c] == pytest.approx(ref.crossover_hz, rel=1e-4)
+            assert batch["gain_margin"][c] == pytest.approx(ref.gain_margin, rel=1e-4)
+            assert batch["phase_crossover_hz"][c] == pytest.approx(ref.phase_crossover_hz,
+                                                                   rel=1e-4)
+            assert batch["ms"][c] == pytest.approx(ref.ms, rel=1e-3)
+    _, f_b, z_b = pole_damping(ev.poles(kv, kp, ti))  # batched: (candidates, poles)
+    for c in range(len(kv)):
+        lin = linear_model(ax, dataclasses.replace(g, kv=kv[c], kp=kp[c], ti=ti[c]))
+        wn, zeta, _ = ct.damp(lin.cascade, doprint=False)
+        np.testing.assert_allclose(np.sort(f_b[c]), np.sort(wn) / (2 * math.pi), rtol=1e-7)
+        np.testing.assert_allclose(np.sort(z_b[c]), np.sort(zeta), rtol=1e-6, atol=1e-9)
+
+
+def test_margins_list_every_crossover(machine):
+    """The X speed loop crosses 0 dB three times (34, 456, 509 Hz): the phase margin is the
+    one closest to -1, the first crossover's margin is larger."""
+    m = linear_model(machine.axes["x"]).margins()["speed"]
+    assert len(m.crossovers) >= 2
+    fs = [f for f, _ in m.crossovers]
+    assert fs == sorted(fs) and fs[0] == pytest.approx(m.crossover_hz)
+    assert m.phase_margin_deg == min((pm for _, pm in m.crossovers), key=abs)
+    assert m.phase_margin_first_deg > m.phase_margin_deg
+
+
+def test_grid_peak_of_a_sampled_resonance_and_batched():
+    """grid_peak on a second-order resonance (f_0 = 20 Hz, zeta = 0.05): peak at
+    f_0 sqrt(1 - 2 zeta^2), height 1/(2 zeta sqrt(1 - zeta^2)); the batch equals one by one."""
+    f0, z = 20.0, 0.05
+    w = default_omega(1.0, 150.0, 400)
+    wn = 2 * math.pi * f0
+    H = wn**2 / (wn**2 - w**2 + 2j * z * wn * w)
+    f, pk, _ = grid_peak(w, np.abs(H), (1.0, 150.0))
+    assert f == pytest.approx(f0 * math.sqrt(1 - 2 * z * z), rel=1e-3)
+    assert pk == pytest.approx(1 / (2 * z * math.sqrt(1 - z * z)), rel=1e-3)
+    Hb = np.stack([H, 2 * H, np.abs(H) ** 0.5])
+    fb, pb, _ = grid_peak(w, np.abs(Hb), (1.0, 150.0))
+    for k in range(3):
+        f1, p1, _ = grid_peak(w, np.abs(Hb[k]), (1.0, 150.0))
+        assert (fb[k], pb[k]) == (f1, p1)

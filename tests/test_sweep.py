@@ -11,7 +11,6 @@ import concurrent.futures as cf
 import dataclasses
 import io
 import json
-import math
 import pickle
 
 import numpy as np
@@ -20,7 +19,7 @@ import pytest
 from cascade_tune import CascadeGains, SimulationDiverged
 from cascade_tune import cosim as cosim_mod
 from cascade_tune.experiment import load_experiment
-from cascade_tune.progress import ProgressBar, format_count, format_duration
+from cascade_tune.progress import callback, progress_bar
 from cascade_tune.sweep import (
     SweepResult,
     _ExperimentPayload,
@@ -256,41 +255,25 @@ def test_sweep_rejects_bad_arguments(exp):
 # --------------------------------------------------------------------------- progress bar
 
 
-class _Tty(io.StringIO):
-    def isatty(self):
-        return True
-
-
 def test_progress_bar_silent_when_not_a_tty():
     s = io.StringIO()
-    with ProgressBar(10, stream=s) as bar:
-        for _ in range(10):
-            bar.update()
-    assert s.getvalue() == "" and not bar.enabled
+    with progress_bar(10, file=s) as bar:
+        cb = callback(bar)
+        for i in range(10):
+            cb(i + 1, 10)
+    assert s.getvalue() == "" and bar.disable
 
 
-def test_progress_bar_forced_and_tty():
+def test_progress_callback_moves_a_forced_bar():
+    """callback(bar)(done, total) sets the total and the position of a tqdm bar."""
     s = io.StringIO()
-    bar = ProgressBar(4, desc="sweep", unit="variant", stream=s, enabled=True)
-    bar(0, 4)
-    bar(4, 4)
-    bar.close()
-    lines = s.getvalue().splitlines()
-    assert lines[0].startswith("sweep  [") and "0/4 variants" in lines[0]
-    assert "100%" in lines[-1] and "4/4 variants" in lines[-1] and " in 0:00" in lines[-1]
-    t = _Tty()
-    bar = ProgressBar(200, stream=t, unit="step", min_interval=0.0, width=10)
-    assert bar.enabled
-    bar.set(50)
-    bar.set(100)
-    text = bar.render()
-    assert "[#####-----]" in text and "50%" in text and "ETA" in text and "steps/s" in text
-    bar.close()
-    assert t.getvalue().count("\r") >= 2 and t.getvalue().endswith("\n")
-
-
-def test_progress_formatting():
-    assert format_duration(75) == "1:15" and format_duration(3725) == "1:02:05"
-    assert format_duration(math.nan) == "?"
-    assert format_count(950) == "950" and format_count(31234) == "31.2k"
-    assert format_count(1.05e6) == "1.05M"
+    with progress_bar(desc="sweep", unit="variant", enabled=True, file=s, mininterval=0) as bar:
+        cb = callback(bar)
+        cb(0, 4)
+        assert bar.total == 4 and bar.n == 0
+        cb(3, 4)
+        assert bar.n == 3
+        cb(4, 4)
+    text = s.getvalue()
+    assert text.startswith("\rsweep") or text.startswith("sweep")
+    assert "4/4" in text and "variant" in text and "100%" in text

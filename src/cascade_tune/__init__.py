@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import importlib
 
-from ._toml import ParameterError, data_path  # noqa: F401
+from ._toml import CascadeTuneWarning, ParameterError, data_path  # noqa: F401
 from .params import (  # noqa: F401
     PMSM,
     Axis,
@@ -57,9 +57,9 @@ _SUBMODULES = {"tuning", "linear", "signals", "plots", "process", "mechanics", "
                "cosim", "experiment", "compare", "units", "paper", "plant", "motor"}
 
 __all__ = sorted(
-    ["ParameterError", "data_path", "PMSM", "Axis", "BallScrew", "CascadeGains",
-     "ControllerConfig", "Coupling", "Limits", "Machine", "Table", "load_machine", "clarke",
-     "inv_clarke", "park", "inv_park", "abc_to_dq", "dq_to_abc", *_LAZY]
+    ["ParameterError", "CascadeTuneWarning", "data_path", "PMSM", "Axis", "BallScrew",
+     "CascadeGains", "ControllerConfig", "Coupling", "Limits", "Machine", "Table", "load_machine",
+     "clarke", "inv_clarke", "park", "inv_park", "abc_to_dq", "dq_to_abc", *_LAZY]
 )
 
 

@@ -24,8 +24,16 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ParameterError", "field", "build", "check_keys", "read_toml", "data_path",
-           "resolve_data_file"]
+__all__ = ["ParameterError", "CascadeTuneWarning", "field", "build", "check_keys", "read_toml",
+           "data_path", "resolve_data_file"]
+
+
+class CascadeTuneWarning(UserWarning):
+    """Base class of the warnings cascade-tune issues (input that is suspicious but usable).
+
+    The project's test run turns these into errors (``filterwarnings`` in pyproject.toml):
+    a test that triggers one unintentionally fails.
+    """
 
 
 class ParameterError(ValueError):

@@ -88,9 +88,10 @@ __all__ = [
     "Resonance",
     "loop_margins",
     "margins_from_response",
-    "bandwidth_hz",
     "resonance",
     "resonance_from_response",
+    "grid_peak",
+    "refined_peak",
     "pole_damping",
     "dominant_poles",
     "is_stable",
@@ -441,8 +442,7 @@ class LinearAxis:
     def margins(self, omega=None) -> dict[str, Margins]:
         """Margins of the current, speed and position loops (exact delays, FRD based)."""
         omega = default_omega(0.01, 4000.0, 4000) if omega is None else omega
-        return {k: margins_from_response(omega, self.frequency_response(v, omega)[:, 0, 0])
-                for k, v in self.OPEN_LOOPS.items()}
+        return {k: Margins.from_frd(self.frd(v, omega)) for k, v in self.OPEN_LOOPS.items()}
 
     def resonance(self, f_range=(1.0, 150.0), omega=None) -> Resonance:
         """The closed cascade's resonance: the peak of :attr:`compliance` in ``f_range`` Hz.
@@ -450,8 +450,8 @@ class LinearAxis:
         DESIGN 3.5: the paper's 19.4 Hz "motor resonance". Exact delays; the grid maximum is
         refined by a bounded scalar search on the exact response.
         """
-        return _refined_peak(lambda w: self.frequency_response("compliance", w)[:, 0, 0],
-                             f_range, omega)
+        return refined_peak(lambda w: self.frequency_response("compliance", w)[:, 0, 0],
+                            f_range, omega)
 
     def stability(self) -> dict[str, bool]:
         """Closed-loop stability of each loop (poles of the Padé state space).
@@ -617,6 +617,9 @@ class Margins:
         Frequency of the phase crossover that sets ``gain_margin``, Hz.
     ms : float
         Peak of the sensitivity ``max |1/(1 + L)|`` (``1/ms`` = distance to -1).
+    crossovers : tuple of (float, float)
+        Every gain crossover ``(f Hz, phase margin deg)``, ascending (empty from the
+        vectorised :func:`margins_from_response`).
     """
 
     gain_margin: float
@@ -625,15 +628,57 @@ class Margins:
     phase_margin_first_deg: float
     phase_crossover_hz: float
     ms: float
+    crossovers: tuple = ()
 
     @property
     def gain_margin_db(self) -> float:
         return 20 * math.log10(self.gain_margin) if self.gain_margin > 0 else -math.inf
 
     def as_dict(self) -> dict[str, float]:
-        d = dataclasses.asdict(self)
+        """The scalar figures (``crossovers`` left out) and ``gain_margin_db``."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+             if f.name != "crossovers"}
         d["gain_margin_db"] = self.gain_margin_db
         return d
+
+    def __repr__(self) -> str:
+        return (f"Margins(GM {self.gain_margin:.3g} at {self.phase_crossover_hz:.4g} Hz, "
+                f"PM {self.phase_margin_deg:.1f} deg, first crossover "
+                f"{self.crossover_hz:.4g} Hz (PM {self.phase_margin_first_deg:.1f} deg), "
+                f"Ms {self.ms:.3g})")
+
+    @classmethod
+    def from_frd(cls, L: ct.FrequencyResponseData) -> Margins:
+        """Margins of a SISO open loop given as an FRD, by :func:`control.stability_margins`.
+
+        python-control finds every crossing on its spline through the samples; from its
+        lists: ``gain_margin`` is the smallest factor ``> 1`` (a phase crossover with
+        ``|L| < 1``), the phase margin the one closest to -1 (python-control's choice),
+        ``crossover_hz`` the first crossover where ``|L|`` falls through 1, ``ms`` the inverse
+        of the smallest distance to -1 (or of the grid's, if that is smaller).
+        """
+        w = np.asarray(L.omega, float)
+        H = np.asarray(L.frdata)[0, 0]
+        GM, PM, SM, w180, wc, _ = (np.atleast_1d(np.asarray(v, float))
+                                   for v in ct.stability_margins(L, returnall=True))
+        up = GM > 1.0
+        i = int(np.argmin(np.where(up, GM, np.inf))) if up.any() else -1
+        j = int(np.argmin(np.abs(PM))) if len(PM) else -1
+        # direction of each gain crossover from the slope of log|L| on the grid
+        slope = np.gradient(np.log(np.maximum(np.abs(H), 1e-300)), np.log(w))
+        down = np.nonzero(np.interp(np.log(wc), np.log(w), slope) < 0)[0] if len(wc) else []
+        k = int(down[0]) if len(down) else -1
+        sm = min(SM.min() if len(SM) else np.inf, float(np.min(np.abs(1.0 + H))))
+        return cls(
+            gain_margin=float(GM[i]) if i >= 0 else math.inf,
+            phase_margin_deg=float(PM[j]) if j >= 0 else math.inf,
+            crossover_hz=float(wc[k] / (2 * math.pi)) if k >= 0 else math.nan,
+            phase_margin_first_deg=float(PM[k]) if k >= 0 else math.nan,
+            phase_crossover_hz=float(w180[i] / (2 * math.pi)) if i >= 0 else math.nan,
+            ms=1.0 / sm,
+            crossovers=tuple((float(f), float(m)) for f, m in zip(wc / (2 * math.pi), PM,
+                                                                  strict=True)),
+        )
 
 
 def _unwrapped_phase(L: np.ndarray) -> np.ndarray:
@@ -648,13 +693,15 @@ def _unwrapped_phase(L: np.ndarray) -> np.ndarray:
 
 
 def margins_from_response(omega, L) -> Margins | dict:
-    """Gain/phase margin, crossovers and Ms of an open loop given as a frequency response.
+    """Gain/phase margin, crossovers and Ms of many open loops given as frequency responses.
 
-    Works on the sampled response, so it reads type-1 and type-2 loops with a free
-    rigid-body mode correctly (python-control's ``margin`` on a state space can misread the
-    phase of such loops). Crossings are located between grid points by linear interpolation
-    in ``log omega``. Vectorised: ``L`` may have leading axes (candidates), in which case a
-    dict of arrays is returned.
+    The vectorised twin of :meth:`Margins.from_frd` (python-control's
+    ``stability_margins``) for the batched evaluator (:class:`CascadeEvaluator`, tuning),
+    where calling python-control per candidate would cost ~0.5 s each; a test checks that
+    both agree on a sample of candidates. Crossings are located between grid points by
+    linear interpolation in ``log omega``. ``L`` may have leading axes (candidates), in which
+    case a dict of arrays is returned; a 1-D ``L`` gives a :class:`Margins` (without
+    ``crossovers``).
 
     Parameters
     ----------
@@ -710,19 +757,17 @@ def margins_from_response(omega, L) -> Margins | dict:
 
 
 def loop_margins(L, omega=None) -> Margins:
-    """Margins of a SISO open loop given as an LTI system or FRD (exact for an FRD).
+    """Margins of a SISO open loop given as an LTI system or FRD (:meth:`Margins.from_frd`).
 
-    For a :class:`LinearAxis` loop with exact delays use :meth:`LinearAxis.margins` or pass
+    An LTI system is sampled on ``omega`` first (default 0.01 Hz - 4 kHz), which reads
+    type-1 and type-2 loops with a free rigid-body mode correctly. For a
+    :class:`LinearAxis` loop with exact delays use :meth:`LinearAxis.margins` or pass
     ``lin.frd("speed_open")``.
     """
-    if isinstance(L, ct.FrequencyResponseData):
-        w = np.asarray(L.omega)
-        H = np.asarray(L.frdata)[0, 0]
-    else:
+    if not isinstance(L, ct.FrequencyResponseData):
         w = default_omega(0.01, 4000.0, 4000) if omega is None else np.asarray(omega, float)
-        H = np.asarray(L(1j * w)).reshape(-1) if L.nstates == 0 else \
-            ss_frequency_response(*_abcd(L), w)[:, 0, 0]
-    return margins_from_response(w, H)
+        L = ct.frd(_siso_response(L, w), w)
+    return Margins.from_frd(L)
 
 
 def _abcd(sys):
@@ -731,31 +776,10 @@ def _abcd(sys):
 
 
 def _siso_response(sys, omega) -> np.ndarray:
-    if isinstance(sys, ct.FrequencyResponseData):
-        return np.asarray(sys.eval(omega) if not np.array_equal(sys.omega, omega)
-                          else sys.frdata[0, 0]).reshape(-1)
+    """``sys(j omega)`` of a SISO LTI system (no states: its static gain)."""
+    if sys.nstates == 0:
+        return np.asarray(sys(1j * np.asarray(omega))).reshape(-1) * np.ones(len(omega))
     return ss_frequency_response(*_abcd(sys), omega)[:, 0, 0]
-
-
-def bandwidth_hz(sys, omega=None, level_db: float = -3.0) -> float:
-    """First frequency where ``|T|`` falls ``level_db`` below its low-frequency value, Hz.
-
-    ``sys``: LTI or FRD (closed loop). ``nan`` if it never does on the grid.
-    """
-    w = (np.asarray(sys.omega) if isinstance(sys, ct.FrequencyResponseData)
-         else default_omega(0.01, 4000.0, 4000) if omega is None else np.asarray(omega, float))
-    mag = np.abs(_siso_response(sys, w))
-    lim = mag[0] * 10 ** (level_db / 20)
-    below = np.nonzero(mag < lim)[0]
-    if not len(below):
-        return math.nan
-    i = below[0]
-    if i == 0:
-        return w[0] / (2 * math.pi)
-    lw = np.log(w[i - 1:i + 1])
-    lm = np.log(mag[i - 1:i + 1])
-    t = (math.log(lim) - lm[0]) / (lm[1] - lm[0])
-    return float(np.exp(lw[0] + t * (lw[1] - lw[0])) / (2 * math.pi))
 
 
 @dataclass(frozen=True)
@@ -768,43 +792,92 @@ class Resonance:
     relative_peak: float
 
 
-def resonance_from_response(omega, H, f_range=None) -> Resonance:
-    """Largest ``|H|`` on a grid (``f_range`` in Hz), refined by a parabola in log-log."""
+def _window(omega, f_range) -> np.ndarray:
+    """Indices of the grid points inside ``f_range`` (Hz; ``None``: all)."""
     w = np.asarray(omega, float)
+    if f_range is None:
+        return np.arange(len(w))
+    idx = np.nonzero((w >= 2 * math.pi * f_range[0]) & (w <= 2 * math.pi * f_range[1]))[0]
+    if not len(idx):
+        raise ValueError(f"no frequency of the grid in f_range = {f_range} Hz")
+    return idx
+
+
+def grid_peak(omega, mag, f_range=None):
+    """Largest ``mag`` on the grid inside ``f_range`` (Hz), refined by a parabola in log-log.
+
+    The one peak finder on sampled responses; vectorised over leading axes of ``mag``
+    (candidates, ``(..., n)``). The parabola through the grid maximum and its neighbours
+    (any spacing) gives the vertex, clamped to the neighbours' interval; at the ends of
+    the grid the grid value is returned.
+
+    Returns
+    -------
+    f_hz, peak : ndarray (or float for 1-D ``mag``)
+    i : ndarray of int
+        Index of the grid maximum.
+    """
+    w = np.asarray(omega, float)
+    mag = np.asarray(mag, float)
+    idx = _window(w, f_range)
+    i = idx[np.argmax(mag[..., idx], axis=-1)]
+    n = len(w)
+    lw = np.log(w)
+    lm = np.log(np.maximum(mag, 1e-300))
+    im, ip = np.clip(i - 1, 0, n - 1), np.clip(i + 1, 0, n - 1)
+    inner = (i > 0) & (i < n - 1)
+
+    def at(j):
+        return np.take_along_axis(lm, np.asarray(j)[..., None], -1)[..., 0]
+
+    y0, y1, y2 = at(im), at(i), at(ip)
+    h0 = np.where(inner, lw[im] - lw[i], -1.0)
+    h2 = np.where(inner, lw[ip] - lw[i], 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = ((y2 - y1) / h2 - (y0 - y1) / h0) / (h2 - h0)
+        b = (y2 - y1) / h2 - a * h2
+        t = np.where(inner & (a < 0), -b / (2 * np.where(a < 0, a, -1.0)), 0.0)
+    t = np.clip(t, h0, h2)
+    t = np.where(inner, t, 0.0)
+    f_hz = np.exp(lw[i] + t) / (2 * np.pi)
+    peak = np.exp(y1 + np.where(inner, b * t + a * t * t, 0.0))
+    if mag.ndim == 1:
+        return float(f_hz), float(peak), i
+    return f_hz, peak, i
+
+
+def resonance_from_response(omega, H, f_range=None) -> Resonance:
+    """Resonance of a sampled response: :func:`grid_peak` of ``|H|`` in ``f_range`` Hz.
+
+    ``relative_peak`` refers to the first grid point of the window.
+    """
     mag = np.abs(np.asarray(H).reshape(-1))
-    sel = np.ones_like(w, bool) if f_range is None else \
-        (w >= 2 * math.pi * f_range[0]) & (w <= 2 * math.pi * f_range[1])
-    idx = np.nonzero(sel)[0]
-    i = idx[np.argmax(mag[idx])]
-    lw, lm = np.log(w), np.log(np.maximum(mag, 1e-300))
-    if 0 < i < len(w) - 1:
-        x, y = lw[i - 1:i + 2], lm[i - 1:i + 2]
-        c = np.polyfit(x - x[1], y, 2)
-        if c[0] < 0:
-            dx = -c[1] / (2 * c[0])
-            if abs(dx) <= abs(x[2] - x[0]):
-                lwp, lmp = x[1] + dx, np.polyval(c, dx)
-                w_pk, m_pk = math.exp(lwp), math.exp(lmp)
-                return Resonance(w_pk / (2 * math.pi), m_pk,
-                                 m_pk / mag[0] if mag[0] > 0 else math.nan)
-    return Resonance(w[i] / (2 * math.pi), float(mag[i]),
-                     float(mag[i] / mag[0]) if mag[0] > 0 else math.nan)
+    f_hz, peak, _ = grid_peak(omega, mag, f_range)
+    m0 = mag[_window(omega, f_range)[0]]
+    return Resonance(f_hz, peak, peak / m0 if m0 > 0 else math.nan)
 
 
-def _refined_peak(fresp, f_range, omega=None) -> Resonance:
-    """Grid peak of ``|fresp(omega)|`` in ``f_range`` Hz, refined by a bounded search."""
+def refined_peak(fresp, f_range, omega=None, xatol: float = 1e-9, mag=None) -> Resonance:
+    """Peak of ``|fresp(omega)|`` in ``f_range`` Hz for a response that can be evaluated at
+    any frequency: the grid maximum (``omega``, default 600 log-spaced points over the
+    range) refined by a bounded scalar search between its neighbours (to ``xatol`` in
+    ``log omega``). A maximum on the edge of the window is returned as is. ``mag``:
+    ``|fresp(omega)|`` if already at hand.
+    """
     import scipy.optimize
 
     lo, hi = f_range
     w = (2 * math.pi * np.logspace(math.log10(lo), math.log10(hi), 600)
          if omega is None else np.asarray(omega, float))
-    mag = np.abs(fresp(w))
+    idx = _window(w, f_range)
+    w = w[idx]
+    mag = np.abs(fresp(w)) if mag is None else np.asarray(mag, float)[idx]
     i = int(np.argmax(mag))
     if 0 < i < len(w) - 1:
         res = scipy.optimize.minimize_scalar(
             lambda lw: -np.log(np.abs(fresp(np.array([math.exp(lw)]))[0])),
             bounds=(math.log(w[i - 1]), math.log(w[i + 1])), method="bounded",
-            options={"xatol": 1e-7})
+            options={"xatol": xatol})
         w_pk, m_pk = math.exp(res.x), math.exp(-res.fun)
     else:
         w_pk, m_pk = w[i], mag[i]
@@ -815,20 +888,29 @@ def _refined_peak(fresp, f_range, omega=None) -> Resonance:
 def resonance(sys, f_range=(1.0, 150.0), omega=None) -> Resonance:
     """Resonance peak (frequency, height) of a SISO closed loop or compliance in ``f_range``.
 
-    ``sys``: LTI (evaluated exactly at refined frequencies) or FRD (grid + parabola).
+    ``sys``: LTI (evaluated exactly at refined frequencies, :func:`refined_peak`) or FRD
+    (grid + parabola, :func:`resonance_from_response`).
     """
     if isinstance(sys, ct.FrequencyResponseData):
         return resonance_from_response(sys.omega, sys.frdata[0, 0], f_range)
     A, B, C, D = _abcd(sys)
-    return _refined_peak(lambda w: ss_frequency_response(A, B, C, D, w)[:, 0, 0], f_range, omega)
+    return refined_peak(lambda w: ss_frequency_response(A, B, C, D, w)[:, 0, 0], f_range, omega)
 
 
 def pole_damping(sys_or_poles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Poles, natural frequencies (Hz) and damping ratios ``zeta = -Re p / |p|``."""
-    p = np.asarray(sys_or_poles.poles() if hasattr(sys_or_poles, "poles") else sys_or_poles)
-    wn = np.abs(p)
+    """Poles, natural frequencies (Hz) and damping ratios ``zeta = -Re p / |p|``.
+
+    An LTI system goes through :func:`control.damp`; an array of poles (any shape, e.g. the
+    batched :meth:`CascadeEvaluator.poles`) through the same two formulas. A pole at the
+    origin has ``zeta = nan``.
+    """
     with np.errstate(invalid="ignore", divide="ignore"):
-        zeta = np.where(wn > 0, -p.real / wn, -1.0)
+        if hasattr(sys_or_poles, "poles"):
+            wn, zeta, p = ct.damp(sys_or_poles, doprint=False)
+        else:
+            p = np.asarray(sys_or_poles)
+            wn = np.abs(p)
+            zeta = -p.real / wn
     return p, wn / (2 * math.pi), zeta
 
 
@@ -1056,21 +1138,6 @@ class CascadeEvaluator:
         w_at = 2 * np.pi * np.asarray(freqs_hz, float)
         R_at = self.responses(kv, kp, ti, omega=w_at, which=("compliance",))["compliance"]
         out["compliance_at"] = np.abs(R_at)
-        C = np.abs(R["compliance"])
-        sel = (self.omega >= 2 * np.pi * peak_range_hz[0]) & \
-              (self.omega <= 2 * np.pi * peak_range_hz[1])
-        idx = np.nonzero(sel)[0]
-        i = idx[np.argmax(C[..., idx], axis=-1)]
-        i = np.clip(i, 1, len(self.omega) - 2)
-        lw = np.log(self.omega)
-        ym = np.log(np.take_along_axis(C, (i - 1)[..., None], -1)[..., 0])
-        y0 = np.log(np.take_along_axis(C, i[..., None], -1)[..., 0])
-        yp = np.log(np.take_along_axis(C, (i + 1)[..., None], -1)[..., 0])
-        h = lw[i + 1] - lw[i]  # log grid: uniform spacing
-        curv = ym - 2 * y0 + yp
-        dx = np.where(curv < 0, 0.5 * (ym - yp) / np.where(curv == 0, 1, curv), 0.0)
-        dx = np.clip(dx, -1, 1)
-        out["peak_hz"] = np.exp(lw[i] + dx * h) / (2 * np.pi)
-        out["peak"] = np.exp(y0 - 0.125 * (yp - ym) ** 2 / np.where(curv == 0, -1, curv)
-                             * (curv < 0))
+        out["peak_hz"], out["peak"], _ = grid_peak(self.omega, np.abs(R["compliance"]),
+                                                   peak_range_hz)
         return out

@@ -767,8 +767,8 @@ def sweep(
         Workers of the default pool (default ``os.cpu_count()``, at most one per variant);
         1 runs the variants in this process.
     progress : callable, optional
-        ``progress(done, total)`` after each finished variant, e.g. a
-        :class:`cascade_tune.progress.ProgressBar`.
+        ``progress(done, total)`` after each finished variant, e.g.
+        :func:`cascade_tune.progress.callback` of a tqdm bar.
     analyse : callable, optional
         ``analyse(result) -> dict`` run in the worker; its dict is pickled back. Default
         (None): :func:`summarize`; ``False``: no summary (e.g. with ``keep_results``).

@@ -46,6 +46,7 @@ from .linear import (
     linear_model,
     margins_from_response,
     pole_damping,
+    refined_peak,
 )
 from .mechanics import axis_chain, modal_analysis
 from .params import Axis, CascadeGains
@@ -206,15 +207,24 @@ def speed_loop_design(axis: Axis, a: float = 2.0,
     return symmetrical_optimum(1.0 / axis.J_total, Ts, a)
 
 
-def mechanical_mode(lin: LinearAxis, zeta_max: float = 0.3) -> tuple[float, float]:
+def mechanical_mode(closed_speed_loop, zeta_max: float = 0.3) -> tuple[float, float]:
     """Lowest lightly damped pole pair of the closed speed loop: ``(omega_0 rad/s, D)``.
 
     The elastic mode of the chain as the speed-controlled motor sees it (between the
     motor-clamped and the free-free frequency, depending on the speed loop); the input of
     :func:`kv_mechanical_limit`. ``(inf, 1)`` for the rigid axis (no such pole).
+
+    Parameters
+    ----------
+    closed_speed_loop : LinearAxis, LTI system or array of poles
+        A :class:`LinearAxis` (its ``speed_closed``), the closed speed loop, or its poles
+        (e.g. ``CascadeEvaluator.poles(0, kp, ti)``: the cascade with ``K_v = 0``).
+    zeta_max : float
+        Damping ratio below which a pole pair counts as lightly damped.
     """
-    _, f, z = pole_damping(lin.speed_closed)
-    p = lin.speed_closed.poles()
+    if isinstance(closed_speed_loop, LinearAxis):
+        closed_speed_loop = closed_speed_loop.speed_closed
+    p, f, z = pole_damping(closed_speed_loop)
     sel = (p.imag > 0) & (z < zeta_max)
     if not sel.any():
         return math.inf, 1.0
@@ -342,39 +352,18 @@ class _Axis:
         self.omega_elastic = 2 * math.pi * float(f[0]) if len(f) else math.inf
 
     def peak(self, kv, kp, ti) -> tuple[float, float]:
-        """Compliance peak (Hz, m/N) in f_range, grid + bounded refinement (exact delays)."""
+        """Compliance peak (Hz, m/N) in f_range on the evaluator's grid, refined on the exact
+        response (:func:`~cascade_tune.linear.refined_peak`)."""
         ev = self.ev
-        w = ev.omega
-        lo, hi = (2 * math.pi * f for f in self.f_range)
-        sel = (w >= lo) & (w <= hi)
-        C = np.abs(ev.responses(kv, kp, ti)["compliance"])
-        idx = np.nonzero(sel)[0]
-        i = idx[np.argmax(C[idx])]
-        if i in (idx[0], idx[-1]):
-            return w[i] / (2 * math.pi), float(C[i])
-
-        def f(lw):
-            return -math.log(abs(ev.responses(kv, kp, ti, omega=np.array([math.exp(lw)]))
-                                 ["compliance"][0]))
-
-        r = scipy.optimize.minimize_scalar(f, bounds=(math.log(w[i - 1]), math.log(w[i + 1])),
-                                           method="bounded", options={"xatol": 1e-9})
-        return math.exp(r.x) / (2 * math.pi), math.exp(-r.fun)
+        r = refined_peak(lambda w: ev.responses(kv, kp, ti, omega=w)["compliance"],
+                         self.f_range, ev.omega,
+                         mag=np.abs(ev.responses(kv, kp, ti, which=("compliance",))["compliance"]))
+        return r.frequency_hz, r.peak
 
     def speed_crossover(self, kp, ti) -> float:
         """First gain crossover of the speed open loop, rad/s (exact delays)."""
         m = margins_from_response(self.ev.omega, self.ev.responses(1.0, kp, ti)["speed_open"])
         return 2 * math.pi * m.crossover_hz
-
-    def mech_mode(self, kp, ti, zeta_max=0.3) -> tuple[float, float]:
-        """Lowest lightly damped closed-speed-loop pole pair (K_v = 0), (omega_0, D)."""
-        p = self.ev.poles(0.0, kp, ti)
-        _, f, z = pole_damping(p)
-        sel = (p.imag > 0) & (z < zeta_max)
-        if not sel.any():
-            return math.inf, 1.0
-        i = np.nonzero(sel)[0][np.argmin(f[sel])]
-        return 2 * math.pi * float(f[i]), float(z[i])
 
     def figures(self, kv, kp, ti) -> dict[str, float]:
         R = self.ev.responses(kv, kp, ti)
@@ -543,7 +532,7 @@ def _rule_design(st: dict[str, _Axis], a, kv, kv_factor, resonance_hz,
         wc = s.speed_crossover(kp, ti)
         if not math.isfinite(wc):  # crossover off the analysis grid: inadmissible here
             return 1e-300
-        w0, D = s.mech_mode(kp, ti)
+        w0, D = mechanical_mode(s.ev.poles(0.0, kp, ti))
         if D <= 0:  # speed loop destabilises the mode: no admissible K_v at this T_sigma
             return 1e-300
         lim = kv_factor * kv_mechanical_limit(D, w0) if math.isfinite(w0) else math.inf

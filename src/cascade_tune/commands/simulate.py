@@ -146,10 +146,11 @@ def analyser(args):
 
 
 def progress_bar(args, total=None, desc="", unit="step"):
-    from ..progress import ProgressBar
+    """The tqdm bar of ``--progress`` (:func:`cascade_tune.progress.progress_bar`)."""
+    from ..progress import progress_bar as bar
 
-    enabled = {"auto": None, "on": True, "off": False}[args.progress]
-    return ProgressBar(total, desc=desc, unit=unit, enabled=enabled)
+    return bar(total, desc=desc, unit=unit,
+               enabled={"auto": None, "on": True, "off": False}[args.progress])
 
 
 # --------------------------------------------------------------------------- output
@@ -373,6 +374,7 @@ def run(args) -> int:
 
 def _run_one(args, exp, kv, t_start, t_end) -> int:
     from ..cosim import cosimulate
+    from ..progress import callback
     from ..results import SimulationDiverged
     from ..sweep import _jsonable, summarize
 
@@ -382,7 +384,7 @@ def _run_one(args, exp, kv, t_start, t_end) -> int:
     bar = progress_bar(args, desc="co-simulation", unit="step")
     t0 = time.perf_counter()
     try:
-        res = cosimulate(exp, kv=kv, t_start=t_start, t_end=t_end, progress=bar)
+        res = cosimulate(exp, kv=kv, t_start=t_start, t_end=t_end, progress=callback(bar))
     except SimulationDiverged as e:
         bar.close()
         if out is not None and e.partial is not None:
@@ -413,12 +415,14 @@ def _run_one(args, exp, kv, t_start, t_end) -> int:
 
 
 def _run_many(args, exp, kvs, t_start, t_end) -> int:
+    from ..progress import callback
     from ..sweep import sweep
 
     out = Path(args.out) if args.out else None
     bar = progress_bar(args, len(kvs), desc="sweep", unit="variant")
     with bar:
-        sw = sweep(exp, kv=kvs, max_workers=args.workers, progress=bar, analyse=analyser(args),
+        sw = sweep(exp, kv=kvs, max_workers=args.workers, progress=callback(bar),
+                   analyse=analyser(args),
                    keep_results=out is not None, t_start=t_start, t_end=t_end)
     files = []
     if out is not None:

@@ -54,6 +54,7 @@ def _dirname(params: dict) -> str:
 
 
 def run(args) -> int:
+    from ..progress import callback
     from ..sweep import sweep
 
     try:
@@ -77,7 +78,8 @@ def run(args) -> int:
     bar = progress_bar(args, n, desc="sweep", unit="variant")
     with bar:
         sw = sweep(exp, kv=kvs or None, kp=args.kp, ti=args.ti, max_workers=args.workers,
-                   progress=bar, analyse=analyser(args), keep_results=keep, t_start=t_start,
+                   progress=callback(bar), analyse=analyser(args), keep_results=keep,
+                   t_start=t_start,
                    t_end=t_end)
     files = []
     if out is not None:

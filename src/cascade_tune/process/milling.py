@@ -46,7 +46,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon
 
-from .._toml import ParameterError
+from .._toml import CascadeTuneWarning, ParameterError
 from . import _kernel
 from .cutter import Cutter
 from .forces import FORCE_MODELS, Kienzle, Material, forces_xy
@@ -70,7 +70,7 @@ class ProcessError(RuntimeError):
     stopped, a rapid move into material)."""
 
 
-class ProcessWarning(UserWarning):
+class ProcessWarning(CascadeTuneWarning):
     """Suspicious but simulable process (e.g. the cutter never engages)."""
 
 

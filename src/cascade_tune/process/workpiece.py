@@ -19,7 +19,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 from shapely.geometry.base import BaseGeometry
 
-from .._toml import ParameterError
+from .._toml import CascadeTuneWarning, ParameterError
 
 __all__ = ["Workpiece"]
 
@@ -65,7 +65,7 @@ class Workpiece:
         ext = np.ptp(coords, axis=0).max()
         if ext > 5.0:
             warnings.warn(f"workpiece is {ext:.3g} m across: coordinates must be in metres "
-                          "(not mm)", stacklevel=3)
+                          "(not mm)", CascadeTuneWarning, stacklevel=3)
 
     @classmethod
     def rectangle(
