@@ -647,6 +647,14 @@ class Margins:
                 f"{self.crossover_hz:.4g} Hz (PM {self.phase_margin_first_deg:.1f} deg), "
                 f"Ms {self.ms:.3g})")
 
+    def describe(self) -> str:
+        """One line: every gain crossover with its phase margin, the gain margin and Ms."""
+        cs = ", ".join(f"{f:.3g} Hz PM {pm:.1f} deg" for f, pm in self.crossovers) or (
+            f"{self.crossover_hz:.3g} Hz PM {self.phase_margin_first_deg:.1f} deg")
+        gm = (f"GM {self.gain_margin:.3g} at {self.phase_crossover_hz:.3g} Hz"
+              if math.isfinite(self.gain_margin) else "GM inf")
+        return f"crossovers {cs}; {gm}, Ms {self.ms:.3g}"
+
     @classmethod
     def from_frd(cls, L: ct.FrequencyResponseData) -> Margins:
         """Margins of a SISO open loop given as an FRD, by :func:`control.stability_margins`.

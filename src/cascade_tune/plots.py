@@ -687,7 +687,9 @@ def plot_compliance(
         if isinstance(f_res, str):
             if f_res != "auto":
                 raise ValueError(f"f_res must be a frequency, 'auto' or None, got {f_res!r}")
-            marks.append(float(fi[int(np.argmax(mag))]))
+            from .linear import grid_peak
+
+            marks.append(grid_peak(2.0 * np.pi * fi, mag)[0])
     if not isinstance(f_res, str):
         marks = _floats(f_res)
     for fr in marks:

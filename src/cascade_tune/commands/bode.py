@@ -26,10 +26,41 @@ def add_parser(p) -> None:
                    help="K_v multiples of the axis' K_v for the compliance figure")
 
 
-def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=2000.0):
-    """Write the three figures of one axis; returns the list of paths."""
-    import dataclasses
+def _fit_bode_axes(cplt) -> None:
+    """Limits from the data of a ``control.bode_plot`` (nothing clipped), SI axis labels, the
+    legend below the axes (outside the curves)."""
     import math
+
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    ax_mag, ax_ph = cplt.axes[0, 0], cplt.axes[1, 0]
+    mags = np.concatenate([np.asarray(ln.get_ydata(), float) for ln in cplt.lines[0, 0]])
+    phs = np.concatenate([np.asarray(ln.get_ydata(), float) for ln in cplt.lines[1, 0]])
+    ax_mag.set_ylim(max(-140.0, 10 * math.floor(float(np.min(mags)) / 10) - 5),
+                    10 * math.ceil(float(np.max(mags)) / 10) + 5)
+    ph_lo, ph_hi = float(np.min(phs)), float(np.max(phs))
+    ax_ph.set_ylim(90 * math.floor(ph_lo / 90) - 10, 90 * math.ceil(ph_hi / 90) + 10)
+    ax_ph.yaxis.set_major_locator(plt.MultipleLocator(90 if ph_hi - ph_lo < 900 else 180))
+    ax_mag.set_ylabel("magnitude (dB)")
+    ax_ph.set_ylabel("phase (deg)")
+    ax_ph.set_xlabel("frequency (Hz)")
+    for leg in (a.get_legend() for a in (ax_mag, ax_ph)):
+        if leg is not None:
+            leg.remove()
+    fig = ax_mag.figure
+    handles, labels = ax_mag.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", fontsize=8, frameon=False)
+    fig.subplots_adjust(bottom=0.1 + 0.03 * len(labels))
+
+
+def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=2000.0,
+                 margins_out: dict | None = None):
+    """Write the three figures of one axis; returns the list of paths.
+
+    ``margins_out``: filled with the :class:`~cascade_tune.linear.Margins` of each loop.
+    """
+    import dataclasses
     from pathlib import Path
 
     import control as ct
@@ -52,29 +83,27 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
 
     # open loops
     mg = lin.margins()
+    if margins_out is not None:
+        margins_out.update(mg)
     frds = [lin.frd("current_open", w)[0, 0], lin.frd("speed_open", w),
             lin.frd("position_open", w)]
-    labels = [f"current  (f_c {mg['current'].crossover_hz:.0f} Hz, "
-              f"PM {mg['current'].phase_margin_deg:.0f} deg)",
-              f"speed  (f_c {mg['speed'].crossover_hz:.1f} Hz, "
-              f"PM {mg['speed'].phase_margin_deg:.0f} deg)",
-              f"position  (f_c {mg['position'].crossover_hz:.1f} Hz, "
-              f"PM {mg['position'].phase_margin_deg:.0f} deg)"]
-    fig = plt.figure(figsize=(8, 6.5))
-    cplt = ct.bode_plot(frds, Hz=True, dB=True, label=labels, wrap_phase=False,
-                        legend_loc="lower left",
+
+    def label(key):  # every gain crossover with its phase margin
+        cs = ", ".join(f"{f:.3g} Hz: {pm:.0f}°" for f, pm in mg[key].crossovers)
+        return f"{key}  (f_c, PM: {cs})"
+
+    fig = plt.figure(figsize=(9, 7))
+    cplt = ct.bode_plot(frds, Hz=True, dB=True, label=[label(k) for k in mg],
+                        wrap_phase=False, legend_loc=None,
                         title=f"Open loops, axis {name} (exact delays)")
     ax_mag = cplt.axes[0, 0]
     ax_ph = cplt.axes[1, 0]
     ax_ph.axhline(-180.0, color="k", lw=0.6)
-    ax_ph.set_ylim(-540, 0)
-    ax_ph.set_yticks(np.arange(-540, 1, 90))
+    _fit_bode_axes(cplt)
     ax_mag.axhline(0.0, color="k", lw=0.6)
-    for key, line in zip(("current", "speed", "position"), cplt.lines[0, 0], strict=True):
-        f_c = mg[key].crossover_hz
-        if math.isfinite(f_c):
+    for key, line in zip(mg, cplt.lines[0, 0], strict=True):
+        for f_c, _ in mg[key].crossovers:
             ax_mag.axvline(f_c, color=line.get_color(), ls=":", lw=0.8)
-    ax_mag.set_ylim(-80, 80)
     p = out / f"bode_open_{name}.png"
     fig.savefig(p, dpi=120)
     plt.close(fig)
@@ -84,13 +113,11 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
     frds = [lin.frd("current_closed", w)[1, 1], lin.frd("speed_closed", w),
             lin.frd("position_closed", w)]
     fig = plt.figure(figsize=(8, 6.5))
-    cplt = ct.bode_plot(frds, Hz=True, dB=True, wrap_phase=False, legend_loc="lower left",
+    cplt = ct.bode_plot(frds, Hz=True, dB=True, wrap_phase=False, legend_loc=None,
                         label=["current  i_q* -> i_q", "speed  omega* -> omega_m",
                                "position  x* -> x_table"],
                         title=f"Closed loops, axis {name}")
-    cplt.axes[0, 0].set_ylim(-60, 10)
-    cplt.axes[1, 0].set_ylim(-540, 45)
-    cplt.axes[1, 0].set_yticks(np.arange(-540, 1, 90))
+    _fit_bode_axes(cplt)
     p = out / f"bode_closed_{name}.png"
     fig.savefig(p, dpi=120)
     plt.close(fig)
@@ -113,22 +140,25 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
         a1.loglog(f, np.abs(C) * 1e6, lw=lw, label=lab)
         a2.loglog(f, np.abs(Ca), lw=lw, label=lab)
     for ax_ in (a1, a2):
-        for fl, txt in zip(lines, ("19.4 Hz", "f_t 66.3 Hz", "2 f_t 132.7 Hz"), strict=True):
+        for fl in lines:
             ax_.axvline(fl, color="grey", ls="--", lw=0.8)
-            ax_.text(fl, 1.0, " " + txt, transform=ax_.get_xaxis_transform(), rotation=90,
-                     va="top", ha="left", fontsize=7, color="grey")
         ax_.grid(True, which="both", alpha=0.3)
+    # line names at the bottom of the lower axes, below the curves (|a_t/F_L| rises as f^2)
+    for fl, txt in zip(lines, ("19.4 Hz", "f_t 66.3 Hz", "2 f_t 132.7 Hz"), strict=True):
+        a2.text(fl, 0.02, " " + txt, transform=a2.get_xaxis_transform(), rotation=90,
+                va="bottom", ha="left", fontsize=7, color="grey")
     a1.set_ylabel("compliance |x_t / F_L|  (um/N)")
     a2.set_ylabel("|a_t / F_L|  ((m/s^2)/N)")
     a2.set_xlabel("frequency (Hz)")
     a1.set_title(f"Dynamic compliance of the controlled axis {name} (closed cascade)")
-    a1.legend(fontsize=7, loc="lower center")
+    a1.legend(fontsize=7, loc="lower left")
     rows = kv_study(axis, g, [k * g.kv for k in kv_factors])
-    txt = "\n".join(f"K_v {r['kv']:.3g}: " + ", ".join(
+    txt = "compliance at the lines:\n" + "\n".join(f"K_v {r['kv']:.3g}: " + ", ".join(
         f"{fr:g} Hz {c * 1e6:.3g}" for fr, c in r["compliance"].items()) + " um/N"
         for r in rows)
-    a2.text(0.01, 0.98, txt, transform=a2.transAxes, va="top", fontsize=7, family="monospace")
     fig.tight_layout()
+    fig.subplots_adjust(bottom=0.08 + 0.022 * (len(rows) + 1))
+    fig.text(0.02, 0.01, txt, va="bottom", fontsize=7, family="monospace")
     p = out / f"compliance_{name}.png"
     fig.savefig(p, dpi=120)
     plt.close(fig)
@@ -148,13 +178,17 @@ def run(args) -> int:
         print("cascade-tune bode: error: --kv-factors must be positive")
         return 2
     m = load_machine(args.machine)
-    written = {}
+    written, margins = {}, {}
     for n, ax in select_axes(m, args.axis).items():
-        written[n] = [str(p) for p in bode_figures(ax, args.out, factors)]
+        margins[n] = {}
+        written[n] = [str(p) for p in bode_figures(ax, args.out, factors,
+                                                   margins_out=margins[n])]
     if args.json:
         emit_json({"machine": m.name, "files": written})
     else:
         for n, ps in written.items():
+            for loop, mg in margins[n].items():
+                print(f"axis {n} {loop} loop: {mg.describe()}")
             for p in ps:
                 print(f"axis {n}: wrote {p}")
     return 0
