@@ -54,7 +54,8 @@ _LAZY = {
     "reproduce": "reproduce",
 }
 _SUBMODULES = {"tuning", "linear", "signals", "plots", "process", "mechanics", "drive",
-               "cosim", "experiment", "compare", "units", "paper", "plant", "motor"}
+               "cosim", "experiment", "compare", "units", "paper", "plant", "motor",
+               "outputs", "progress"}
 
 __all__ = sorted(
     ["ParameterError", "CascadeTuneWarning", "data_path", "PMSM", "Axis", "BallScrew",

@@ -38,23 +38,19 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..outputs import (
+    format_summary,
+    format_table,
+    gains_dict,
+    save_summary,
+    without_spectra,
+    write_figures,
+    write_kv_figures,
+)
 from . import emit_json
 
 #: ``--quick``: analysed window, s.
 QUICK_DURATION = 0.3
-#: Keys of the summary printed in the table of a sweep (``{ax}`` is x and y).
-TABLE_COLUMNS = (
-    ("wall_time", "wall s", "{:.2f}", 1.0),
-    ("cosim_wall_time", "loop s", "{:.2f}", 1.0),
-    ("real_time_factor", "x RT", "{:.1f}", 1.0),
-    ("{ax}.acc_rms", "{AX} a_rms m/s2", "{:.3g}", 1.0),
-    ("{ax}.peaks.a@19.4Hz", "{AX} @19.4", "{:.3g}", 1.0),
-    ("{ax}.peaks.a@{ft}Hz", "{AX} @f_t", "{:.3g}", 1.0),
-    ("{ax}.peaks.a@{ft2}Hz", "{AX} @2f_t", "{:.3g}", 1.0),
-    ("{ax}.tcp_dev.std", "{AX} dev std um", "{:.3g}", 1e6),
-    ("F.mean", "|F| mean N", "{:.1f}", 1.0),
-)
-
 
 # --------------------------------------------------------------------------- arguments
 
@@ -137,12 +133,9 @@ def kv_values(args) -> list[float]:
 
 def analyser(args):
     """The ``analyse`` function of a sweep for ``--section`` (picklable)."""
-    import functools
+    from ..outputs import summary_function
 
-    from ..sweep import summarize
-
-    return summarize if args.section == "A" else functools.partial(summarize,
-                                                                   section=args.section)
+    return summary_function(args.section)
 
 
 def progress_bar(args, total=None, desc="", unit="step"):
@@ -151,205 +144,6 @@ def progress_bar(args, total=None, desc="", unit="step"):
 
     return bar(total, desc=desc, unit=unit,
                enabled={"auto": None, "on": True, "off": False}[args.progress])
-
-
-# --------------------------------------------------------------------------- output
-
-
-def _um(v) -> str:
-    return "   -   " if v is None else f"{v * 1e6:8.2f}"
-
-
-def gains_dict(exp, kv=None) -> dict:
-    out = {}
-    for name, ax in exp.axes.items():
-        g = ax.gains
-        out[name] = {"kv": g.kv if kv is None else kv, "kp": g.kp, "ti": g.ti,
-                     "kp_i": g.kp_i, "ti_i": g.ti_i}
-    return out
-
-
-def format_summary(s: dict, exp, gains: dict, wall_time: float | None = None) -> str:
-    """The text report of one run (``wall_time``: of the whole call, s)."""
-    lines = [f"{exp.name}  ({exp.source})"]
-    total = f"{wall_time:.2f} s wall, " if wall_time is not None else ""
-    lines.append(f"  co-simulated {s['sim_time']:.3f} s ({s['steps']} steps of "
-                 f"{exp.dt * 1e3:g} ms, incl. {exp.warmup:g} s warm-up) in {total}"
-                 f"{s['cosim_wall_time']:.2f} s time stepping: "
-                 f"{s['real_time_factor']:.1f} x real time"
-                 + ("" if s["complete"] else "  (INCOMPLETE)"))
-    for name, g in gains.items():
-        lines.append(f"  axis {name}: K_v {g['kv']:.4g} 1/s ({g['kv'] / (1000 / 60):.3g} "
-                     f"(m/min)/mm), K_p {g['kp']:.4g} N m s/rad, T_i {g['ti'] * 1e3:.4g} ms")
-    where = ("the analysed window" if s["section"] == "analysed"
-             else f"section {s['section']}")
-    lines.append(f"  summary of {where} ({s['t_from']:.3f}-{s['t_to']:.3f} s), tooth passing "
-                 f"f_t = {s['f_t']:.2f} Hz")
-    for ax in ("x", "y"):
-        if f"{ax}.acc_rms" not in s:
-            continue
-        lines.append(f"  table acceleration {ax.upper()}: RMS {s[f'{ax}.acc_rms']:.4g} m/s^2, "
-                     f"carrier {s[f'{ax}.carrier_hz']:.1f} Hz")
-        for m, title in (("peaks", "peak envelope"), ("hilbert", "Hilbert envelope")):
-            top = s.get(f"{ax}.{m}.top")
-            if top is None:
-                continue
-            pk = ", ".join(f"{f:.2f} Hz {a:.3g}" for f, a in top)
-            lines.append(f"    {title:<16s} peaks: {pk}")
-            at = []
-            for f0 in s["lines_hz"]:
-                k = f"{round(f0, 2):g}"
-                a, f = s[f"{ax}.{m}.a@{k}Hz"], s[f"{ax}.{m}.f@{k}Hz"]
-                at.append(f"{k} Hz {a:.3g}" + ("" if f is not None else " (no line)"))
-            lines.append(f"    {'':<16s} at:    {', '.join(at)}   (m/s^2)")
-    lines.append("  TCP deviation from the set-point (um):   mean      std    max|.|")
-    for ax in ("x", "y"):
-        if f"{ax}.tcp_dev.mean" in s:
-            lines.append(f"    {ax.upper()}{'':<36s} {_um(s[f'{ax}.tcp_dev.mean'])} "
-                         f"{_um(s[f'{ax}.tcp_dev.std'])} {_um(s[f'{ax}.tcp_dev.max_abs'])}")
-    if "tcp_dev.max" in s:
-        lines.append(f"    largest distance {s['tcp_dev.max'] * 1e6:.2f} um")
-    lines.append(f"  forces on the tool: mean F_x {s['F_x.mean']:.1f} N, F_y {s['F_y.mean']:.1f} "
-                 f"N, |F| mean {s['F.mean']:.1f} N, max {s['F.max']:.1f} N")
-    for w in s.get("warnings", []):
-        lines.append(f"  warning: {w}")
-    return "\n".join(lines)
-
-
-def format_table(rows: list[dict]) -> str:
-    """A fixed-width table of sweep rows (parameters, status and key summary values)."""
-    if not rows:
-        return "(no variants)"
-    param_keys = []
-    skip = {"variant", "label", "status", "error", "wall_time", "worker", "kv_m_min_mm"}
-    for r in rows:
-        for k in r:
-            if k in skip or k in param_keys:
-                continue
-            if k in ("kv", "kp", "ti", "kp_i", "ti_i") or k[:2] in ("x.", "y.") and \
-                    k.split(".", 1)[1] in ("kv", "kp", "ti", "kp_i", "ti_i"):
-                param_keys.append(k)
-    ft = next((r["f_t"] for r in rows if r.get("f_t")), None)
-    fmt = {"ft": f"{round(ft, 2):g}" if ft else "?", "ft2": f"{round(2 * ft, 2):g}" if ft else "?"}
-    cols = [(k, k, "{:.4g}", 1.0) for k in param_keys]
-    if any("kv" in r for r in rows):
-        cols.append(("kv_m_min_mm", "(m/min)/mm", "{:.3g}", 1.0))
-    for key, head, f, scale in TABLE_COLUMNS:
-        if "{ax}" in key:
-            for ax in ("x", "y"):
-                cols.append((key.format(ax=ax, **fmt), head.format(AX=ax.upper()), f, scale))
-        else:
-            cols.append((key, head, f, scale))
-    cols = [c for c in cols if any(c[0] in r for r in rows)]
-    table = [[h for _, h, _, _ in cols] + ["status"]]
-    for r in rows:
-        line = []
-        for k, _, f, scale in cols:
-            v = r.get(k)
-            line.append("-" if v is None else f.format(v * scale))
-        line.append(r["status"] if r["status"] == "ok" else f"error: {r['error']}")
-        table.append(line)
-    widths = [max(len(row[i]) for row in table) for i in range(len(cols))]
-    out = []
-    for row in table:
-        cells = [c.rjust(w) for c, w in zip(row[:-1], widths, strict=True)]
-        out.append("  ".join(cells) + "  " + row[-1])
-    return "\n".join(out)
-
-
-def write_figures(res, summary: dict, out: Path, exp=None) -> list[str]:
-    """Fig. 7/8-style figures and the forces of one result into ``out``; returns the paths."""
-    import numpy as np
-
-    from .. import paper, plots, signals
-
-    out.mkdir(parents=True, exist_ok=True)
-    files = []
-    fs = 1.0 / res.dt
-    an = res.analysed
-    t = res.t[an]
-    secs = res.meta.get("sections", {})
-    tB = secs["B"][0] if "B" in secs else None
-    if tB is not None and t[0] + 0.1 < tB < t[-1] - 0.1:
-        t0, t1, transitions = max(tB - 0.5, t[0]), min(tB + 0.5, t[-1]), [tB]
-    else:
-        t0, t1, transitions = t[0], min(t[0] + 1.0, t[-1]), None
-    sl = slice(int(np.searchsorted(t, t0)), int(np.searchsorted(t, t1)))
-    f_t = summary.get("f_t") or None
-    for ax in ("x", "y"):
-        key = f"{ax}.a_table"
-        if key not in res:
-            continue
-        acc = np.asarray(res[key][an], dtype=float)
-        try:
-            env = signals.envelope(acc, fs, method="peaks",
-                                   f_ref=summary.get(f"{ax}.carrier_hz"), periods=1.0)
-            env = env[sl]
-        except ValueError:
-            env = None
-        fig = plots.plot_time_envelope(
-            t[sl], acc[sl], None if env is None else [env],
-            labels=[f"table acceleration {ax.upper()}"], transitions=transitions,
-            title=f"{res.meta.get('experiment', '')}: table acceleration {ax.upper()} "
-                  "and its envelope")
-        files.append(str(plots.save(fig, out / f"time_envelope_{ax}.png")))
-        plots.plt.close(fig)
-        spec = summary.get("spectra", {})
-        where = ("analysed window" if summary["section"] == "analysed"
-                 else f"section {summary['section']}")
-        if f"{ax}.peaks" in spec:
-            sp = spec[f"{ax}.peaks"]
-            alias = signals.alias_lines(f_t, res.dt, fmax=500.0, order=2) if f_t else None
-            fig = plots.plot_envelope_spectrum(
-                sp["f"], sp["a"], label="peak envelope (carrier period)", f_t=f_t,
-                f_res=paper.MOTOR_RESONANCE_HZ, alias=alias,
-                title=f"Envelope spectrum, table acceleration {ax.upper()}, {where}")
-            if f"{ax}.hilbert" in spec:
-                sh = spec[f"{ax}.hilbert"]
-                plots.plot_envelope_spectrum(sh["f"], sh["a"], ax=fig.axes[0], mark=False,
-                                             label="Hilbert envelope (800-1500 Hz)")
-            files.append(str(plots.save(fig, out / f"envelope_spectrum_{ax}.png")))
-            plots.plt.close(fig)
-    tt = res.t
-    fsl = slice(int(np.searchsorted(tt, t0)), int(np.searchsorted(tt, t1)))
-    fig = plots.plot_forces(tt[fsl], res["F_x"][fsl], res["F_y"][fsl], resultant=True,
-                            title="Cutting force on the tool")
-    files.append(str(plots.save(fig, out / "forces.png")))
-    plots.plt.close(fig)
-    return files
-
-
-def write_kv_figures(sw, out: Path) -> list[str]:
-    """Fig. 9-style figures (envelope spectra of every variant) of a sweep result."""
-    from .. import paper, plots
-
-    files = []
-    f_t = next((s.get("f_t") for s in sw.summaries if s and s.get("f_t")), None)
-    for ax in ("x", "y"):
-        curves = sw.spectra(f"{ax}.peaks")
-        if not curves:
-            continue
-        fig = plots.plot_kv_spectra(curves, f_t=f_t, f_res=paper.MOTOR_RESONANCE_HZ,
-                                    title=f"Envelope spectra of the table acceleration "
-                                          f"{ax.upper()} (peak envelope)")
-        files.append(str(plots.save(fig, out / f"kv_spectra_{ax}.png")))
-        plots.plt.close(fig)
-    return files
-
-
-def save_summary(summary: dict, path: Path, extra: dict | None = None) -> str:
-    import json
-
-    from ..sweep import _jsonable
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_jsonable({**(extra or {}), **summary}), indent=1,
-                               allow_nan=False) + "\n")
-    return str(path)
-
-
-def _without_spectra(s: dict) -> dict:
-    return {k: v for k, v in s.items() if k != "spectra"}
 
 
 # --------------------------------------------------------------------------- run
@@ -406,7 +200,7 @@ def _run_one(args, exp, kv, t_start, t_end) -> int:
         files += write_figures(res, summary, out, exp)
     if args.json:
         emit_json(_jsonable({"experiment": exp.name, "source": exp.source, "gains": gains,
-                             **_without_spectra(summary), "files": files}))
+                             **without_spectra(summary), "files": files}))
     else:
         print(format_summary(summary, exp, gains, wall))
         for f in files:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..outputs import write_kv_figures
 from .simulate import (
     add_run_arguments,
     analyser,
@@ -35,7 +36,6 @@ from .simulate import (
     progress_bar,
     report_sweep,
     window,
-    write_kv_figures,
 )
 
 
