@@ -74,7 +74,7 @@ def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, ideal,
     return n, 0
 
 
-@dataclass
+@dataclass(repr=False)  # SimResult's concise repr, not every array
 class CosimResult(SimResult):
     """Co-simulation result: axis signals prefixed ``x.`` / ``y.`` (e.g. ``x.a_table``),
     process signals ``F_x, F_y`` (N, on the tool), ``h`` (n, Z) chip thickness (m),

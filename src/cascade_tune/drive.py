@@ -305,6 +305,12 @@ class DriveModel:
     cs: np.ndarray
     k: int = 0
 
+    def __repr__(self) -> str:
+        g = self.gains
+        return (f"DriveModel(axis {self.axis.name!r}, {self.plant.n_states} plant states, dt "
+                f"{self.dt * 1e3:g} ms, at step {self.k}, K_v {g.kv:.4g} 1/s, K_p {g.kp:.4g} "
+                f"N m s/rad, T_i {g.ti * 1e3:.4g} ms)")
+
     @property
     def names(self) -> list[str]:
         return signal_names(self.plant.chain.names)

@@ -105,6 +105,13 @@ class Experiment:
     def dt(self) -> float:
         return self.process.dt
 
+    def __repr__(self) -> str:
+        secs = ", ".join(f"{k} {a:.2f}-{b:.2f} s" for k, (a, b) in self.sections.items())
+        axes = ", ".join(f"{k}={a.name} (K_v {a.gains.kv:.3g} 1/s)" for k, a in self.axes.items())
+        return (f"Experiment({self.name!r}, machine {self.machine.name!r}, axes {axes}, window "
+                f"{self.t_start:.3f}-{self.t_end:.3f} s + {self.warmup:g} s warm-up, sections "
+                f"{secs}, dt {self.dt * 1e3:g} ms, {len(self.setpoints.t)} set-points)")
+
     def with_gains(self, gains: CascadeGains | dict | None = None, **changes) -> Experiment:
         """A copy with other gains: a CascadeGains (both axes), ``{"x": g, ...}``, and/or
         keyword changes for both axes (``kv=...``)."""

@@ -385,6 +385,14 @@ class LinearAxis:
     _delay_blocks: dict = field(repr=False, default_factory=dict)
     _cache: dict = field(repr=False, default_factory=dict)
 
+    def __repr__(self) -> str:
+        g, d = self.gains, self.delays
+        return (f"LinearAxis(axis {self.axis.name!r}{', rigid' if self.rigid else ''}, "
+                f"{self.cascade.nstates} states (Pade order {self.pade_order}), K_v {g.kv:.4g} "
+                f"1/s, K_p {g.kp:.4g} N m s/rad, T_i {g.ti * 1e3:.4g} ms, delays T_u "
+                f"{d.voltage * 1e6:.0f} us, T_M {d.torque * 1e6:.0f} us, T_w "
+                f"{d.speed_ref * 1e6:.0f} us)")
+
     MODELS = ("current_open", "current_closed", "speed_open", "speed_closed", "position_open",
               "position_closed", "compliance", "compliance_acc", "cascade")
     OPEN_LOOPS = {"current": "current_open", "speed": "speed_open", "position": "position_open"}

@@ -221,6 +221,13 @@ class Axis:
         default_factory=ControllerConfig, doc="controller sampling and structure"
     )
 
+    def __repr__(self) -> str:
+        g = self.gains
+        return (f"Axis({self.name!r}, table {self.table.mass:g} kg, lead "
+                f"{self.screw.lead * 1e3:g} mm, J_total {self.J_total:.4g} kg m^2, k_T "
+                f"{self.motor.k_T:.3g} N m/A, K_v {g.kv:.4g} 1/s, K_p {g.kp:.4g} N m s/rad, "
+                f"T_i {g.ti * 1e3:.4g} ms)")
+
     @property
     def r(self) -> float:
         """Transmission ratio P/(2 pi), m/rad."""
@@ -278,6 +285,9 @@ class Machine:
 
     def __getitem__(self, name: str) -> Axis:
         return self.axes[name]
+
+    def __repr__(self) -> str:
+        return f"Machine({self.name!r}, axes {', '.join(self.axes)}, from {self.source})"
 
 
 def _deep_merge(base: Mapping, over: Mapping) -> dict:

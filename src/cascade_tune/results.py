@@ -32,6 +32,14 @@ class SimResult:
     units: dict[str, str] = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        t = self.t
+        span = f"t {t[0]:.4g}..{t[-1]:.4g} s, dt {self.dt * 1e3:.3g} ms" if len(t) else "empty"
+        who = self.meta.get("experiment") or self.meta.get("axis") or ""
+        done = "" if self.meta.get("complete", True) else ", INCOMPLETE"
+        return (f"{type(self).__name__}({who + ', ' if who else ''}{len(t)} samples, {span}, "
+                f"{len(self.signals)} signals{done})")
+
     def __getitem__(self, name: str) -> np.ndarray:
         try:
             return self.signals[name]

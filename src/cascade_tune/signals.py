@@ -906,6 +906,11 @@ class EnvelopeSpectrum:
     method: str
     window: WindowSpec = "hann"
 
+    def __repr__(self) -> str:
+        df = self.f[1] - self.f[0] if len(self.f) > 1 else float("nan")
+        return (f"EnvelopeSpectrum({len(self.t)} samples over {self.t[-1]:.4g} s, method "
+                f"{self.method!r}, {len(self.f)} lines to {self.f[-1]:.4g} Hz, df {df:.3g} Hz)")
+
     def peaks(self, **kwargs) -> list[Peak]:
         """:func:`peaks` of the envelope spectrum (``window`` preset)."""
         kwargs.setdefault("window", self.window)

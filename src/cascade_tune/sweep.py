@@ -641,6 +641,12 @@ class SweepResult:
     results: list | None = None
     meta: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        keys = sorted({k for v in self.variants for k in v})
+        return (f"SweepResult({self.meta.get('experiment', '?')!r}, {len(self)} variants of "
+                f"{', '.join(keys) or '-'}, {len(self) - len(self.failed)} ok, "
+                f"{len(self.failed)} failed, {self.elapsed:.2f} s)")
+
     def __len__(self) -> int:
         return len(self.variants)
 

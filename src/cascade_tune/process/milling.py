@@ -498,6 +498,12 @@ class ProcessResult:
     block_start: np.ndarray
     block_seconds: np.ndarray
 
+    def __repr__(self) -> str:
+        t = self.t
+        return (f"ProcessResult({len(t)} steps, t {t[0]:.4g}..{t[-1]:.4g} s, "
+                f"{self.h.shape[1]} teeth, method {self.method!r}, force model "
+                f"{self.force_model!r}, |F| max {float(np.abs(self.F).max()):.4g} N)")
+
     @property
     def engaged(self) -> np.ndarray:
         """(n, Z) bool: tooth in the cut (h > 0)."""

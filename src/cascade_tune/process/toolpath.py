@@ -127,6 +127,13 @@ class SetPoints:
     profile: str
     program: Program
 
+    def __repr__(self) -> str:
+        t = self.t
+        span = f"t {t[0]:.4g}..{t[-1]:.4g} s" if len(t) else "empty"
+        step = "variable step" if self.variable_step else f"dt {self.dt * 1e3:g} ms"
+        return (f"SetPoints({len(t)} samples, {span}, {step}, {len(self.spans)} segments, "
+                f"profile {self.profile!r})")
+
     def __len__(self) -> int:
         return int(self.t.size)
 
