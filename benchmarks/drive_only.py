@@ -2,7 +2,7 @@
 
 Run::
 
-    /work/venv/bin/python benchmarks/drive_only.py [--quick] [--repeats N]
+    python benchmarks/drive_only.py [--quick] [--repeats N]
                                                     [--motulator-python PATH]
 
 What is timed (DNM 500 X axis, ``data/machines/dnm500.toml``, default gains):

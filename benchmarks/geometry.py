@@ -8,7 +8,7 @@ start of the window to obtain the workpiece as cut so far, then simulates the sa
 cutting from that polygon with both methods and prints the time per step, their ratio and
 the largest chip-thickness difference. ``--paper`` runs the whole experiment of
 data/experiments/paper_2022.toml with ideal axes, prints µs/step over the first and the last
-second of section A, and writes /work/figs/process_*.png (override with --out).
+second of section A, and writes figs/process_*.png (override with --out).
 """
 
 from __future__ import annotations
@@ -193,7 +193,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--paper", action="store_true", help="whole experiment + figures")
     ap.add_argument("--seconds", type=float, default=1.0, help="compared window length, s")
-    ap.add_argument("--out", type=Path, default=Path("/work/figs"), help="figure directory")
+    ap.add_argument("--out", type=Path, default=Path("figs"), help="figure directory")
     ap.add_argument("--repeat", type=int, default=3, help="timing runs (best is printed)")
     args = ap.parse_args()
     if args.paper:

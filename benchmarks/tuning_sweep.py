@@ -2,7 +2,7 @@
 
 Run::
 
-    /work/venv/bin/python benchmarks/tuning_sweep.py [--axis x] [--n 10] [--points 2400]
+    python benchmarks/tuning_sweep.py [--axis x] [--n 10] [--points 2400]
 
 Each candidate is analysed completely: closed-loop stability (eigenvalues of the Padé state
 space of the closed cascade), gain/phase margins, crossovers and Ms of the speed and position

@@ -9,6 +9,10 @@ Written to ``--out DIR`` per axis (exact delays, :meth:`LinearAxis.frd`):
 * ``compliance_<axis>.png`` - the compliance ``F_L -> x_t`` (um/N) and the table
   acceleration per force for several K_v (the K_v study, speed loop fixed), with the
   resonance (19.4 Hz), the tooth-passing line and its harmonic (66.3 / 132.7 Hz) marked.
+
+Printed per axis and loop: every gain crossover with its phase margin (a loop can cross 0 dB
+again near a mechanical resonance; the phase margin is the crossing closest to -1), the gain
+margin and Ms (:meth:`~cascade_tune.linear.Margins.describe`).
 """
 
 from __future__ import annotations
