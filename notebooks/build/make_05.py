@@ -66,12 +66,19 @@ md("""
 
 One run per K_v. The peak envelope needs the period of the dominant vibration; it is taken
 from the tuned run and kept for all K_v, so that the envelopes differ only by the signals.
+Progress: a tqdm bar (`tqdm.auto`: a widget in Jupyter), moved by `cosimulate` through
+`cascade_tune.progress.callback`.
 """)
 code("""
+from tqdm.auto import tqdm
+
+from cascade_tune.progress import callback
+
 runs = {}
 for kv in kvs:
     t0 = time.perf_counter()
-    runs[kv] = cst.cosimulate(run, kv=kv)
+    with tqdm(desc=f"Kv = {kv:.1f} 1/s", unit="step", unit_scale=True) as bar:
+        runs[kv] = cst.cosimulate(run, kv=kv, progress=callback(bar))
     print(f"Kv = {kv:6.2f} 1/s: {time.perf_counter() - t0:.2f} s wall")
 ref = runs[min(kvs, key=lambda k: abs(k - kv0))]
 fs = 1.0 / ref.dt
