@@ -158,7 +158,7 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
             cs[CS_BUF + 2 * nd - 1] = ub
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined into axis_step: ~12% of the drive step
 def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f0, f1, xp, h):
     """Advance the plant by dt with the held converter voltage and load (ETD2).
 
