@@ -52,8 +52,11 @@ def test_plot_time_envelope():
     lines = ax.lines
     assert len(lines) == 4
     assert lines[1].get_linewidth() > 3 * lines[0].get_linewidth()  # envelope thick
-    fig = P.plot_time_envelope(t, x, env, transitions=[0.1])
+    assert lines[0].get_color() != lines[1].get_color()  # envelope distinct from its signal
+    fig = P.plot_time_envelope(t, x, env, transitions={"feed change A->B": 0.1})
     assert len(fig.axes[0].lines) == 3
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend == ["signal 1", "signal 1, envelope", "feed change A->B (0.10 s)"]
     assert len(P.plot_time_envelope(t, x).axes[0].lines) == 1
     with pytest.raises(ValueError, match="envelopes"):
         P.plot_time_envelope(t, [x, x], [env])
@@ -80,9 +83,30 @@ def test_plot_kv_spectra(spectrum):
     fig = P.plot_kv_spectra(curves, f_t=F_T, f_res=19.4)
     (ax,) = fig.axes
     assert len(ax.lines) == 3 + 2 + 1
-    assert [t.get_text() for t in ax.get_legend().get_texts()] == list(curves)
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend[:3] == list(curves)  # then one entry per kind of marker
+    assert legend[3:] == ["tooth passing $k f_t$", "closed-loop resonance $f_{res}$"]
     with pytest.raises(ValueError):
         P.plot_kv_spectra({})
+
+
+def test_plot_kv_trend_panels_and_band():
+    kv = [26.3, 52.7, 105.3]
+    trends = {("f_t", "x"): {"kv": kv, "values": [1.0, 1.005, 1.01], "hilbert": [1.0, 1.0, 1.0],
+                             "noise": 0.02, "f_hz": 66.33, "trend": "flat within noise",
+                             "verdict": "not reproduced"},
+              ("f_t", "y"): {"kv": kv, "values": [None] * 3, "hilbert": [None] * 3,
+                             "noise": 0.0, "f_hz": 66.33, "trend": "no line",
+                             "verdict": "not reproduced"}}
+    fig = P.plot_kv_trend(trends)
+    ax_x, ax_y = fig.axes
+    assert [ln.get_label() for ln in ax_x.lines] == ["peak envelope", "Hilbert envelope"]
+    assert np.allclose(ax_x.lines[0].get_ydata(), [0.0, 0.5, 1.0])  # percent of the first
+    assert ax_x.patches[0].get_label().startswith("numerical uncertainty ±2.00 %")
+    assert "(m/min)/mm" in ax_x.get_xlabel() and "%" in ax_x.get_ylabel()
+    assert any(t.get_text() == "no line" for t in ax_y.texts)
+    with pytest.raises(ValueError):
+        P.plot_kv_trend({})
 
 
 def test_plot_workpiece_and_forces():

@@ -244,6 +244,14 @@ def test_make_variants_product_and_gains(exp):
     with pytest.raises(ValueError, match="empty"):
         make_variants(kv=[])
     assert isinstance(g, CascadeGains)
+    # experiment changes in a variant: the fixed step and axis parameters
+    v = make_variants(gains=[{"dt": 5e-5}, {"axes": {"table.mu": 0.0}, "kv": 30.0}])
+    assert [p for _, p in v] == [{"dt": 5e-5}, {"axes.table.mu": 0.0, "kv": 30.0}]
+    e = apply_variant(exp, v[1][0])
+    assert e.axes["x"].table.mu == e.axes["y"].table.mu == 0.0
+    assert e.axes["x"].gains.kv == 30.0 and e.dt == exp.dt
+    with pytest.raises(ValueError, match="dt"):
+        make_variants(gains=[{"dt": -1.0}])
 
 
 def test_sweep_rejects_bad_arguments(exp):

@@ -38,3 +38,9 @@ SECTIONS = {
     "B": {"length": 4.0e-3, "feed_mm_min": 199.0, "fz": 0.05e-3, "duration": 1.2},
     "C": {"length": 4.0e-3, "feed_mm_min": 398.0, "fz": 0.1e-3, "duration": 0.6},
 }
+
+#: Trends of the envelope lines with K_v stated in the discussion of Fig. 9 (Sect. 4):
+#: the 19.4 Hz line falls, the tooth-passing lines rise.
+FIG9_TRENDS = {"resonance": "falls", "f_t": "rises", "2 f_t": "rises"}
+#: Fig. 7: the envelope shows a "downward inclination" at the feed change A -> B.
+FIG7_AB_TREND = "falls"

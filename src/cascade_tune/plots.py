@@ -53,6 +53,7 @@ __all__ = [
     "plot_time_envelope",
     "plot_envelope_spectrum",
     "plot_kv_spectra",
+    "plot_kv_trend",
     "plot_workpiece",
     "plot_forces",
     "plot_bode",
@@ -60,7 +61,7 @@ __all__ = [
     "save",
 ]
 
-_SPECTRUM_YLABEL = "Amplitude of envelope"
+_SPECTRUM_YLABEL = "Envelope amplitude / (m/s²)"
 
 
 # --------------------------------------------------------------------------- helpers
@@ -135,12 +136,19 @@ def _mark_lines(
             if fk <= lim:
                 text = f"$f_t$ = {fk:.1f} Hz" if k == 1 else f"{k}$f_t$ = {fk:.1f} Hz"
                 _vline(ax, fk, text, color="0.3")
-    for fr in _floats(f_res):
+                if k == 1:
+                    ax.lines[-1].set_label("tooth passing $k f_t$")
+    for i, fr in enumerate(_floats(f_res)):
         if fr <= lim:
             _vline(ax, fr, f"$f_{{res}}$ = {fr:.1f} Hz", color="tab:red")
+            if i == 0:
+                ax.lines[-1].set_label("closed-loop resonance $f_{res}$")
+    first = True
     for fa in _floats(alias):
         if fa <= lim:
-            ax.axvline(fa, color="0.6", ls=":", lw=0.8)
+            ax.axvline(fa, color="0.6", ls=":", lw=0.8,
+                       label="alias lines of the fixed-step force sampling" if first else None)
+            first = False
 
 
 def _spectrum_axes(ax: Axes, fmax: float | None, ylabel: str, title: str | None) -> None:
@@ -172,7 +180,7 @@ def plot_time_envelope(
     envelopes: ArrayLike | Sequence[ArrayLike | None] | None = None,
     labels: Sequence[str] | None = None,
     *,
-    transitions: float | Sequence[float] | None = None,
+    transitions: float | Sequence[float] | Mapping[str, float] | None = None,
     ax: Axes | None = None,
     xlabel: str = "Time t / s",
     ylabel: str = "Acceleration a / (m/s²)",
@@ -193,8 +201,9 @@ def plot_time_envelope(
         :func:`cascade_tune.signals.envelope`; an entry may be None.
     labels : sequence of str, optional
         Legend label per signal ("experiment", "simulation").
-    transitions : float or sequence of float, optional
-        Times of section changes (s), drawn as dotted vertical lines (Fig. 7: A -> B).
+    transitions : float, sequence of float or mapping of str to float, optional
+        Times of section changes (s), drawn as dotted vertical lines with a legend entry
+        (Fig. 7: A -> B); a mapping gives each its legend text.
     ax : matplotlib.axes.Axes, optional
         Draw here instead of a new figure.
     xlabel, ylabel, title : str
@@ -229,15 +238,20 @@ def plot_time_envelope(
     for i, (ti, xi, ei) in enumerate(zip(times, sigs, envs, strict=True)):
         if ti.shape != xi.shape:
             raise ValueError(f"signal {i}: t has shape {ti.shape}, signal {xi.shape}")
-        color = f"C{i % 10}"
         name = labels[i] if labels is not None else f"signal {i + 1}"
-        ax.plot(ti, xi, color=color, lw=signal_lw, alpha=0.45, label=name)
+        # signal and its envelope in distinct colours (pairs C0/C1, C2/C3, ...)
+        ax.plot(ti, xi, color=f"C{(2 * i) % 10}", lw=signal_lw, alpha=0.6, label=name)
         if ei is not None:
             if ei.shape != xi.shape:
                 raise ValueError(f"envelope {i} has shape {ei.shape}, its signal {xi.shape}")
-            ax.plot(ti, ei, color=color, lw=envelope_lw, label=f"{name}, envelope")
-    for tt in _floats(transitions):
-        ax.axvline(tt, color="k", ls=":", lw=1.0)
+            ax.plot(ti, ei, color=f"C{(2 * i + 1) % 10}", lw=envelope_lw,
+                    label=f"{name}, envelope")
+    if isinstance(transitions, Mapping):
+        marks = [(float(v), str(k)) for k, v in transitions.items()]
+    else:
+        marks = [(tt, "section change") for tt in _floats(transitions)]
+    for j, (tt, text) in enumerate(marks):
+        ax.axvline(tt, color="k", ls=":", lw=1.2, label=f"{text} ({tt:.2f} s)" if j < 5 else None)
     _finish(ax, xlabel, ylabel, title, "upper right")
     return fig
 
@@ -301,7 +315,7 @@ def plot_envelope_spectrum(
     if mark:
         _mark_lines(ax, f_t=f_t, n_harmonics=n_harmonics, f_res=f_res, alias=alias, fmax=fmax)
     _spectrum_axes(ax, fmax, ylabel, title)
-    if label is not None:
+    if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper right", fontsize="small")
     return fig
 
@@ -350,6 +364,70 @@ def plot_kv_spectra(
     _mark_lines(ax, f_t=f_t, n_harmonics=n_harmonics, f_res=f_res, alias=alias, fmax=fmax)
     _spectrum_axes(ax, fmax, ylabel, title)
     ax.legend(loc="upper right", fontsize="small")
+    return fig
+
+
+def plot_kv_trend(
+    trends: Mapping[tuple[str, str], Mapping[str, Any]],
+    *,
+    title: str | None = "Fig. 9: envelope lines vs K_v, with the numerical uncertainty",
+) -> Figure:
+    """Change of envelope lines with K_v, one panel per line and axis (Fig. 9 [JGH22] as a
+    trend: a 1 % change is visible).
+
+    Each panel shows the relative change of the line amplitude against the first K_v, for the
+    peak envelope (solid) and the Hilbert envelope (dashed), and the band +- ``noise`` (grey):
+    a change counts only outside it.
+
+    Parameters
+    ----------
+    trends : mapping (line name, axis) -> dict
+        With ``kv`` (1/s), ``values`` and ``hilbert`` (m/s², None where no line), ``noise``
+        (relative), ``f_hz``, ``trend`` and ``verdict`` (strings for the panel title), as
+        built by :func:`cascade_tune.reproduce.reproduce`.
+    title : str, optional
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if not isinstance(trends, Mapping) or not trends:
+        raise ValueError("trends must be a non-empty mapping (line, axis) -> dict")
+    lines = list(dict.fromkeys(k[0] for k in trends))
+    axes_ = list(dict.fromkeys(k[1] for k in trends))
+    fig, axs = plt.subplots(len(lines), len(axes_), figsize=(4.2 * len(axes_),
+                                                             2.6 * len(lines)),
+                            layout="constrained", squeeze=False, sharex=True)
+    for i, ln in enumerate(lines):
+        for j, name in enumerate(axes_):
+            ax = axs[i, j]
+            d = trends.get((ln, name))
+            if d is None:
+                ax.set_visible(False)
+                continue
+            kv = np.asarray(d["kv"], dtype=float) / (1000.0 / 60.0)
+            noise = float(d.get("noise") or 0.0) * 100.0
+            ax.axhspan(-noise, noise, color="0.85",
+                       label=f"numerical uncertainty ±{noise:.2f} %")
+            drawn = False
+            for key, style, lab in (("values", "-o", "peak envelope"),
+                                    ("hilbert", "--s", "Hilbert envelope")):
+                vals = d.get(key)
+                if vals is None or any(v is None for v in vals):
+                    continue
+                v = np.asarray(vals, dtype=float)
+                ax.plot(kv, (v / v[0] - 1.0) * 100.0, style, ms=4, lw=1.2, label=lab)
+                drawn = True
+            if not drawn:
+                ax.text(0.5, 0.5, "no line", transform=ax.transAxes, ha="center",
+                        va="center", color="tab:red")
+            ax.set_title(f"{name.upper()}, {ln} = {d.get('f_hz', float('nan')):.2f} Hz: "
+                         f"{d.get('trend', '')} → {d.get('verdict', '')}", fontsize="small")
+            _finish(ax, "K_v / ((m/min)/mm)" if i == len(lines) - 1 else "",
+                    "change vs first K_v / %", None, "best")
+    if title:
+        fig.suptitle(title)
     return fig
 
 

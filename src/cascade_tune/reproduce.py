@@ -1,21 +1,31 @@
 """The reproduction of Ju, Gross & Hanenkamp (2022) from the shipped data.
 
-:func:`reproduce` runs, in order: element frequencies and coupled modes (Sect. 4), the tuned
-cascade and its closed-loop resonance (DESIGN 3.5), the co-simulation of sections A-C, the
-envelope spectra of the table acceleration (Figs. 7-8), a search for the cause of the 19.4 Hz
-line, and the K_v sweep (Fig. 9). It writes figures and ``report.md`` / ``report.json`` with
-the table *paper value | ours | deviation | verdict* and the reason of every verdict.
+:func:`reproduce` computes, in order: the element frequencies the machine file is calibrated to
+and the coupled modes of the chain (Sect. 4), the tuned closed-loop resonance (DESIGN 3.5),
+the co-simulation of the experiment, the envelope spectra of the table acceleration
+(Figs. 7-8), the variants that look for the cause of the 19.4 Hz line, the K_v sweep (Fig. 9)
+and four predictions of the model that have an analytic or linear counterpart (following
+error, mean cutting force, envelope change at A -> B, linear response at k f_t). It writes
+figures and ``report.md`` / ``report.json``.
 
-Envelope (paper Sect. 4): spline through the local maxima of the acceleration, one maximum per
-period of the dominant structural vibration (the "vibration amplitudes"; the largest spectral
-line above 300 Hz), cross-checked by the Hilbert envelope of the 800-1500 Hz band (DESIGN 6:
-peak-picking envelopes are sensitive to the ringing of stiff modes).
+Every verdict comes from :mod:`cascade_tune.verdict` (vocabulary ``input``, ``reproduced``,
+``partly``, ``not reproduced``, ``erratum``) applied to measured values with the threshold
+stated in the row. All co-simulation variants (K_v, friction off, dt/2) run through
+:func:`cascade_tune.sweep.sweep` and are summarised by :func:`cascade_tune.sweep.summarize`,
+the one analysis pipeline; frequencies are those of the run (f_t from its spindle angle and
+teeth, the resonance from its linear model), the paper's numbers (:mod:`cascade_tune.paper`)
+are references only.
+
+The report is a list of :class:`Table` objects (rows as dicts); the first is the verdict
+table. Further analyses add a table with :meth:`Report.add_table`.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,45 +33,148 @@ from pathlib import Path
 import numpy as np
 
 from . import paper, signals
-from .cosim import CosimResult, cosimulate
+from . import verdict as V
+from .cosim import cosimulate
 from .experiment import Experiment, load_experiment
-from .linear import linear_model
-from .mechanics import axis_chain, element_frequencies, modal_analysis
 from .signals import HILBERT_BAND, carrier_frequency
-from .tuning import kv_study
+from .sweep import envelope_spectrum, line_key, summarize, sweep, tooth_passing_of
 
-__all__ = ["reproduce", "Report", "envelope_spectrum", "HILBERT_BAND", "carrier_frequency"]
+__all__ = ["reproduce", "Report", "Row", "Table", "envelope_spectrum", "HILBERT_BAND",
+           "carrier_frequency", "THRESHOLDS"]
 
-#: Half-width of the search for a line at 19.4 Hz, Hz.
-RESONANCE_TOL_HZ = 1.0
+#: Stated thresholds of the verdicts (relative unless the name says Hz). docs/model.md,
+#: "Verdicts and thresholds", gives the reasons.
+THRESHOLDS = {
+    # the machine file meets its calibration targets (mechanics.calibrate fits to 1e-6)
+    "calibration": 1e-3,
+    # the tuned gains put the compliance peak at the target (tune() solves to 1e-6)
+    "tuning": 5e-3,
+    # a frequency of the model agrees with a measured frequency of the paper
+    "frequency": 0.01,
+    # the printed value vs the paper's equation with the paper's inputs (printed to 3 digits)
+    "erratum": 5e-3,
+    # steady following error of a type-1 position loop: e = v (1 - k_ff) / K_v
+    "following_error": 0.01,
+    # mean force vs the Kienzle integral over h = f_z sin(phi) (trochoid, sampling ~0.5 %)
+    "mean_force": 0.02,
+    # co-simulated vs linear acceleration at k f_t (sample-and-hold ~ dead time, ~1.5 %)
+    "linear": 0.03,
+    # half-width of the search for a spectral line, Hz
+    "line_tol_hz": 1.0,
+}
+
+#: Lines whose amplitudes are followed in the K_v sweep: name -> multiple of f_t (None: the
+#: closed-loop resonance of the run's linear model).
+FIG9_LINES = {"resonance": None, "f_t": 1, "2 f_t": 2}
+
+_METHODS = ("peaks", "hilbert")
+
+
+# =========================================================================== report
+
+
+@dataclass
+class Table:
+    """A titled table of the report: ``columns`` and one dict per row."""
+
+    title: str
+    columns: tuple[str, ...]
+    rows: list[dict] = field(default_factory=list)
+    note: str = ""
+
+    def markdown(self) -> list[str]:
+        out = [f"## {self.title}", ""]
+        if self.note:
+            out += [self.note, ""]
+        out += ["| " + " | ".join(self.columns) + " |",
+                "|" + "---|" * len(self.columns)]
+        for r in self.rows:
+            cells = [_cell(r.get(c)) for c in self.columns]
+            if "verdict" in self.columns:
+                i = self.columns.index("verdict")
+                cells[i] = f"**{cells[i]}**"
+            out.append("| " + " | ".join(cells) + " |")
+        return out + [""]
+
+    def as_dict(self) -> dict:
+        return {"title": self.title, "columns": list(self.columns), "rows": self.rows,
+                "note": self.note}
+
+
+def _cell(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v).replace("|", "/").replace("\n", " ")
+
+
+@dataclass(frozen=True)
+class Row:
+    """One verdict: a quantity, the paper's value, ours, the deviation, the verdict computed
+    against ``threshold``, and the reason assembled from the measured numbers."""
+
+    quantity: str
+    paper: str
+    ours: str
+    deviation: str
+    verdict: str
+    reason: str
+    threshold: str
+
+    def __post_init__(self):
+        if self.verdict not in V.VERDICTS:
+            raise ValueError(f"verdict {self.verdict!r} is not one of {V.VERDICTS}")
+
+    def as_dict(self) -> dict:
+        return {"quantity": self.quantity, "paper": self.paper, "ours": self.ours,
+                "deviation": self.deviation, "verdict": self.verdict, "reason": self.reason,
+                "threshold": self.threshold}
+
+
+VERDICT_COLUMNS = ("quantity", "paper", "ours", "deviation", "verdict", "threshold", "reason")
 
 
 @dataclass
 class Report:
-    """Rows ``paper | ours | deviation | verdict | reason`` and the figures written."""
+    """The verdict table, further tables, what was not run, figures, details, timing."""
 
-    rows: list = field(default_factory=list)
+    tables: list[Table] = field(default_factory=lambda: [
+        Table("Comparison with the paper", VERDICT_COLUMNS)])
+    not_run: list[str] = field(default_factory=list)
     figures: list = field(default_factory=list)
     details: dict = field(default_factory=dict)
     timing: dict = field(default_factory=dict)
 
-    def add(self, quantity, paper_value, ours, deviation, verdict, reason):
-        self.rows.append({"quantity": quantity, "paper": paper_value, "ours": ours,
-                          "deviation": deviation, "verdict": verdict, "reason": reason})
+    @property
+    def rows(self) -> list[dict]:
+        """The rows of the verdict table."""
+        return self.tables[0].rows
+
+    def add(self, row: Row) -> None:
+        self.tables[0].rows.append(row.as_dict())
+
+    def add_table(self, table: Table) -> None:
+        self.tables.append(table)
+
+    def counts(self) -> dict[str, int]:
+        """Rows per verdict (every word of the vocabulary, zeros included)."""
+        return {v: sum(r["verdict"] == v for r in self.rows) for v in V.VERDICTS}
 
     def as_dict(self) -> dict:
-        return {"rows": self.rows, "figures": self.figures, "details": self.details,
-                "timing": self.timing}
+        return {"rows": self.rows, "counts": self.counts(), "not_run": self.not_run,
+                "tables": [t.as_dict() for t in self.tables[1:]], "figures": self.figures,
+                "thresholds": THRESHOLDS, "details": self.details, "timing": self.timing}
 
     def markdown(self) -> str:
         out = ["# cascade-tune: reproduction of Ju, Gross & Hanenkamp (2022)", "",
-               "| quantity | paper | ours | deviation | verdict | reason |",
-               "|---|---|---|---|---|---|"]
-        for r in self.rows:
-            out.append(f"| {r['quantity']} | {r['paper']} | {r['ours']} | {r['deviation']} | "
-                       f"**{r['verdict']}** | {r['reason']} |")
-        out += ["", "## Timing", ""]
-        out += [f"- {k}: {v:.2f} s" for k, v in self.timing.items()]
+               "Verdicts (docs/model.md, \"Verdicts and thresholds\"): " + ", ".join(
+                   f"{v} {n}" for v, n in self.counts().items()) + ".", ""]
+        if self.not_run:
+            out += ["Not run in this report: " + "; ".join(self.not_run) + ".", ""]
+        for t in self.tables:
+            out += t.markdown()
+        out += ["## Timing", ""] + [f"- {k}: {v:.2f} s" for k, v in self.timing.items()]
         if self.figures:
             out += ["", "## Figures", ""] + [f"- `{f}`" for f in self.figures]
         for k, v in self.details.items():
@@ -77,35 +190,27 @@ def _num(o):
     return str(o)
 
 
-def _dev(ours: float, ref: float) -> str:
-    return f"{(ours / ref - 1) * 100:+.2f} %"
+def _pct(x: float | None, digits: int = 2) -> str:
+    return "-" if x is None else f"{x * 100:+.{digits}f} %"
 
 
-def envelope_spectrum(r: CosimResult, axis: str, segment: slice, method: str = "peaks",
-                      f_carrier: float | None = None) -> signals.EnvelopeSpectrum:
-    """Envelope spectrum of the table acceleration of ``axis`` over ``segment`` samples."""
-    fs = 1.0 / r.dt
-    acc = r[f"{axis}.a_table"]
-    seg = (r.t[segment][0] - r.t[0], r.t[segment][-1] - r.t[0])
-    if method == "hilbert":
-        return signals.vibration_amplitude(acc, fs, method="hilbert", band=HILBERT_BAND,
-                                           segment=seg)
-    fc = f_carrier or carrier_frequency(acc[segment], fs)
-    return signals.vibration_amplitude(acc, fs, method="peaks", f_ref=fc, periods=1.0,
-                                       segment=seg)
+def _thr(key: str) -> str:
+    v = THRESHOLDS[key]
+    return f"{v:g} Hz" if key.endswith("_hz") else f"{v * 100:g} %"
 
 
-def _line(es: signals.EnvelopeSpectrum, f0: float, tol: float):
-    pk = es.peak_near(f0, tol)
-    return None if pk is None else (float(pk.frequency), float(pk.amplitude))
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
-def _value_at(es: signals.EnvelopeSpectrum, f0: float) -> float:
-    return float(np.interp(f0, es.f, es.a))
+# =========================================================================== pipeline
 
 
 def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
-              experiment: Experiment | str = "paper_2022", kv_factors=None,
+              experiment: Experiment | str | Path = "paper_2022", kv_factors=None,
+              workers: int | None = None, executor=None, figures: bool = True,
               progress=print) -> Report:
     """Run the whole reproduction and write ``out/report.md``, ``report.json``, figures.
 
@@ -114,12 +219,19 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     out : path
         Output directory (created).
     quick : bool
-        Section A only for 1.5 s, three K_v values, no re-run of the tuning and no step
-        halving check (a smoke run of a few seconds).
-    experiment : Experiment or str
+        1.5 s of the first section, K_v at 0.5/1/2 times the tuned value, no re-run of the
+        tuning and none of the variants friction-off, dt/2 and the A -> B windows (they are
+        listed as not run).
+    experiment : Experiment, str or path
         Default: the shipped ``paper_2022``.
     kv_factors : sequence of float, optional
         K_v of the sweep as multiples of the tuned value (default 0.5, 1, 1.5, 2).
+    workers : int, optional
+        Worker processes of the variants (:func:`cascade_tune.sweep.sweep`; 1: this process).
+    executor : concurrent.futures.Executor, optional
+        Run the variants there instead (e.g. a Dask client's executor).
+    figures : bool
+        Write the figures.
     progress : callable
         Called with one line of text per stage (``None``: silent).
     """
@@ -129,282 +241,564 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     exp = load_experiment(experiment) if isinstance(experiment, (str, Path)) else experiment
     rep = Report()
     t_all = time.perf_counter()
-    f_t = signals.tooth_passing_frequency(paper.SPINDLE_RPM, paper.TEETH)
 
-    # ---- 1. eigenfrequencies -------------------------------------------------------
-    say("[1/6] element frequencies and coupled modes")
-    modes = {}
-    found = {}
-    for name, ax in exp.axes.items():
-        found.update(element_frequencies(ax))
-        ch = axis_chain(ax)
-        modes[name] = {"free_hz": modal_analysis(ch).frequencies_hz[1:].round(1).tolist(),
-                       "motor_clamped_hz": modal_analysis(ch, clamped="motor")
-                       .frequencies_hz.round(1).tolist()}
-    coupled = "; ".join(f"{n.upper()}: free {m['free_hz']}, motor held {m['motor_clamped_hz']}"
-                        for n, m in modes.items())
-    labels = {"ball_screw": "eigenfrequency ball screw",
-              "rotor_on_coupling": "eigenfrequency serially connected elements",
-              "axis_x": "eigenfrequency axis X", "axis_y": "eigenfrequency axis Y"}
-    for key, ref in paper.ELEMENT_FREQUENCIES_HZ.items():
-        ours = found[key]
-        ok = abs(ours / ref - 1) <= 1e-3
-        rep.add(labels[key] + " (Hz)", ref, f"{ours:.2f}", _dev(ours, ref),
-                "reproduced" if ok else "not reproduced",
-                "single-element sqrt(k/J) of the calibrated chain (DESIGN 3.4); the coupled "
-                f"modes differ: {coupled} Hz")
-    rep.details["coupled_modes_hz"] = modes
+    say("[1/7] element frequencies and coupled modes")
+    _mechanics_rows(exp, rep)
+    say("[2/7] tuned cascade: closed-loop resonance (linear model)")
+    lin = _resonance_rows(exp, rep, quick)
+    f_res = {ax: lin[ax]["f_hz"] for ax in exp.axes}
 
-    # ---- 2. tuned cascade ------------------------------------------------------------
-    say("[2/6] tuned cascade: closed-loop resonance (linear model)")
-    res = {}
-    for name, ax in exp.axes.items():
-        lm = linear_model(ax)
-        rz = lm.resonance()
-        res[name] = {"f_hz": rz.frequency_hz, "peak_m_per_N": rz.peak, "stable": lm.stable,
-                     "kv": ax.gains.kv, "kp": ax.gains.kp, "ti": ax.gains.ti}
-    if not quick:
-        from .tuning import tune
-
-        t0 = time.perf_counter()
-        retuned = tune(exp.machine.axes, resonance_hz=paper.MOTOR_RESONANCE_HZ)
-        rep.timing["tune() re-run"] = time.perf_counter() - t0
-        drift = max(abs(getattr(retuned[n], k) / getattr(exp.machine.axes[n].gains, k) - 1)
-                    for n in retuned for k in ("kv", "kp", "ti", "kp_i", "ti_i"))
-        rep.details["tune_rerun_max_relative_difference"] = drift
-    worst = max(abs(v["f_hz"] / paper.MOTOR_RESONANCE_HZ - 1) for v in res.values())
-    rep.add("motor resonance = closed-cascade compliance peak (Hz)", paper.MOTOR_RESONANCE_HZ,
-            ", ".join(f"{n.upper()} {v['f_hz']:.2f}" for n, v in res.items()),
-            f"{worst * 100:.2f} % (worst)",
-            "reproduced" if worst <= 0.01 and all(v["stable"] for v in res.values())
-            else "not reproduced",
-            "by construction: the shipped gains come from tune(axes, resonance_hz=19.4) "
-            "(DESIGN 3.5); not a mechanical mode of any plausible chain")
-    rep.details["closed_loop_resonance"] = res
-
-    # ---- 3. co-simulation ------------------------------------------------------------
-    say("[3/6] co-simulation of sections " + ("A (quick: 1.5 s)" if quick else "A-C"))
+    first = next(iter(exp.sections))
+    say("[3/7] co-simulation of " + (f"1.5 s of section {first} (quick)" if quick
+                                     else "the experiment"))
     run_exp = exp.with_window(t_end=exp.t_start + 1.5) if quick else exp
     t0 = time.perf_counter()
     r = cosimulate(run_exp)
     rep.timing["co-simulation (warm-up + window)"] = time.perf_counter() - t0
+    steady = first if (first in r.meta["sections"] and _n(r.section(first)) >= 1000) else None
+    seg = r.section(steady) if steady else r.analysed
+    f_t = tooth_passing_of(r, seg)
+    teeth = r["h"].shape[1] if r["h"].ndim == 2 else 1
+    lines = sorted({round(f, 2) for f in f_res.values()} | {k * f_t for k in range(1, 5)})
+    analyse = functools.partial(summarize, section=steady, lines_hz=lines,
+                                tol_hz=THRESHOLDS["line_tol_hz"])
+    base = analyse(r)
     rep.details["cosim"] = {"simulated_s": float(r.t[-1] - r.t[0]), "steps": len(r.t),
-                            "wall_s": r.meta["wall_s"],
-                            "tcp_deviation_um": _tcp_stats(r)}
-    A = r.section("A")
-    if A.stop - A.start < 1000:
-        A = r.analysed
-    carriers = {ax: carrier_frequency(r[f"{ax}.a_table"][A], 1.0 / r.dt) for ax in "xy"}
-    spec = {ax: {m: envelope_spectrum(r, ax, A, m, carriers[ax]) for m in ("peaks", "hilbert")}
-            for ax in "xy"}
+                            "wall_s": r.meta["wall_s"], "f_t_hz": f_t, "teeth": teeth,
+                            "spindle_rpm": f_t / teeth * 60.0, "summary_section": base["section"]}
 
-    # ---- 4. tooth passing and harmonics ----------------------------------------------
-    say("[4/6] envelope spectra: tooth passing frequency and harmonics")
-    main_ax = max("xy", key=lambda a: _value_at(spec[a]["peaks"], f_t))
-    es = spec[main_ax]["peaks"]
-    tp = _line(es, f_t, 2.0)
-    if tp is None:
-        rep.add("tooth passing peak (Hz), measured", paper.TOOTH_PASSING_MEASURED_HZ, "no peak",
-                "-", "not reproduced", "no line near f_t in the envelope spectrum")
-    else:
-        d = tp[0] / paper.TOOTH_PASSING_MEASURED_HZ - 1
-        rep.add("tooth passing peak (Hz), measured (Fig. 8)", paper.TOOTH_PASSING_MEASURED_HZ,
-                f"{tp[0]:.2f} ({main_ax.upper()}, envelope spectrum of section A)",
-                _dev(tp[0], paper.TOOTH_PASSING_MEASURED_HZ),
-                "reproduced" if abs(d) <= 0.01 else "not reproduced",
-                "within 1 %: the model's line is at n Z / 60 exactly; the measured 66.7 Hz is "
-                "+0.55 % above it (spindle speed tolerance)")
-        rep.add("tooth passing frequency eq. 19 (Hz)",
-                f"{paper.TOOTH_PASSING_PRINTED_HZ} (printed)", f"{tp[0]:.2f}",
-                _dev(tp[0], paper.TOOTH_PASSING_HZ) + " vs 66.33",
-                "reproduced", "eq. 19 evaluates to 796*5/60 = 66.33 Hz; 63.3 Hz is an "
-                "arithmetic slip in the paper (DESIGN 3.3)")
-    for k, ref in zip((2, 3, 4), paper.HARMONICS_MEASURED_HZ, strict=False):
-        h = _line(es, k * f_t, 2.0)
-        if h is None:
-            rep.add(f"harmonic {k} f_t (Hz)", ref, "no peak", "-", "not reproduced",
-                    "no line near k f_t")
-            continue
-        d = h[0] / ref - 1
-        rep.add(f"harmonic {k} f_t (Hz), measured", ref, f"{h[0]:.2f}", _dev(h[0], ref),
-                "reproduced" if abs(d) <= 0.02 else "not reproduced",
-                f"model line at {k} x 66.33 = {k * f_t:.2f} Hz; the measured value deviates "
-                f"from {k} x 66.7 = {k * paper.TOOTH_PASSING_MEASURED_HZ:.1f} Hz by "
-                f"{(ref / (k * paper.TOOTH_PASSING_MEASURED_HZ) - 1) * 100:+.1f} %")
+    say("[4/7] envelope spectra: tooth passing frequency and harmonics")
+    main_ax = max("xy", key=lambda a: base[line_key(a, "peaks", f_t)])
+    _tooth_rows(rep, base, f_t, teeth, main_ax)
 
-    # ---- 5. the 19.4 Hz line ---------------------------------------------------------
-    say("[5/6] what could excite the 19.4 Hz closed-loop resonance in a steady cut?")
-    cause = _resonance_search(exp, r, spec, carriers, A, quick, rep)
-    rep.details["19.4 Hz search"] = cause
+    say("[5/7] variants: K_v sweep and the cause of the resonance line (sweep())")
+    variants = _variants(exp, run_exp, steady, quick, kv_factors)
+    by_name = {}
+    if variants["runs"]:
+        t0 = time.perf_counter()
+        sw = sweep(variants["experiment"], gains=[v["gains"] for v in variants["runs"]],
+                   analyse=analyse, max_workers=workers, executor=executor)
+        rep.timing["variant co-simulations (sweep)"] = time.perf_counter() - t0
+        rep.details["variants"] = {"executor": sw.meta["executor"],
+                                   "names": [v["name"] for v in variants["runs"]]}
+        for v, s, e in zip(variants["runs"], sw.summaries, sw.errors, strict=True):
+            if e is not None:
+                raise RuntimeError(f"variant {v['name']!r} failed: {e['type']}: {e['message']}")
+            by_name[v["name"]] = s
+    if variants["reuse_base"]:
+        by_name["baseline"] = base
+    rep.not_run += variants["not_run"]
 
-    # ---- 6. Kv sweep (Fig. 9) --------------------------------------------------------
-    say("[6/6] K_v sweep (Fig. 9)")
-    factors = kv_factors or ((0.5, 1.0, 2.0) if quick else (0.5, 1.0, 1.5, 2.0))
-    kv0 = exp.axes["x"].gains.kv
-    kvs = [kv0 * f for f in factors]
-    t0 = time.perf_counter()
-    sweep_rows, curves = _kv_sweep(run_exp, kvs, carriers, f_t, r if 1.0 in factors else None,
-                                   kv0)
-    rep.timing["K_v sweep co-simulations"] = time.perf_counter() - t0
-    lin = {ax: kv_study(exp.axes[ax], kv_values=kvs, freqs_hz=(19.4, 66.33, 132.67))
-           for ax in "xy"}
-    rep.details["kv_sweep"] = sweep_rows
-    rep.details["kv_linear_prediction"] = {
-        ax: [{"kv": row["kv"], "stable": row["stable"],
-              "compliance_um_per_N": {f: c * 1e6 for f, c in row["compliance"].items()},
-              "peak_hz": row["peak_hz"]} for row in rows] for ax, rows in lin.items()}
-    _kv_rows(rep, sweep_rows, lin, main_ax)
+    say("[6/7] the resonance line and the K_v trend (Fig. 9)")
+    windows = _transition_windows(exp, r, quick, analyse)
+    _resonance_line_row(rep, exp, r, seg, base, by_name, windows, f_res, f_t)
+    kv_table, trends = _kv_rows(rep, exp, by_name, variants["kv"], f_res, f_t)
+    rep.add_table(kv_table)
 
-    # ---- figures ---------------------------------------------------------------------
-    rep.figures += _figures(outdir, exp, r, spec, carriers, curves, f_t, main_ax, quick)
+    say("[7/7] predictions: following error, mean force, A->B envelope, linear at k f_t")
+    _following_error_row(rep, exp, r)
+    _mean_force_row(rep, exp, r)
+    _transition_row(rep, windows)
+    _linear_row(rep, exp, r, seg, f_t)
+
+    if figures:
+        rep.figures += _figures(outdir, exp, r, base, trends, f_res, f_t, main_ax, quick)
     rep.timing["total"] = time.perf_counter() - t_all
-    (outdir / "report.md").write_text(rep.markdown())
-    (outdir / "report.json").write_text(json.dumps(rep.as_dict(), indent=1, default=_num))
+    _atomic_write(outdir / "report.md", rep.markdown())
+    _atomic_write(outdir / "report.json", json.dumps(rep.as_dict(), indent=1, default=_num))
     say(f"wrote {outdir / 'report.md'}")
     return rep
 
 
-def _tcp_stats(r: CosimResult) -> dict:
-    a = r.analysed
+def _n(sl: slice) -> int:
+    return sl.stop - sl.start
+
+
+# =========================================================================== inputs
+
+
+def _mechanics_rows(exp: Experiment, rep: Report) -> None:
+    """The four element frequencies (input: the machine is calibrated to them) and the
+    coupled modes of the chain (a prediction)."""
+    from .mechanics import axis_chain, element_frequencies, modal_analysis
+
+    found, modes = {}, {}
+    for name, ax in exp.axes.items():
+        found.update(element_frequencies(ax))
+        ch = axis_chain(ax)
+        modes[name] = {"free_hz": modal_analysis(ch).frequencies_hz[1:].tolist(),
+                       "motor_clamped_hz": modal_analysis(ch, clamped="motor")
+                       .frequencies_hz.tolist()}
+    labels = {"ball_screw": "eigenfrequency ball screw",
+              "rotor_on_coupling": "eigenfrequency serially connected elements",
+              "axis_x": "eigenfrequency axis X", "axis_y": "eigenfrequency axis Y"}
+    rtol = THRESHOLDS["calibration"]
+    for key, ref in paper.ELEMENT_FREQUENCIES_HZ.items():
+        ours = found[key]
+        d = V.relative_deviation(ours, ref)
+        rep.add(Row(labels[key] + " (Hz)", f"{ref}", f"{ours:.2f}", _pct(d),
+                    V.judge_input(ours, ref, rtol),
+                    f"calibration target: the machine file is fitted to it "
+                    f"(mechanics.calibrate), single-element sqrt(k/J)/2pi (DESIGN 3.4); "
+                    f"residual {_pct(d, 4)}", f"residual <= {_thr('calibration')}"))
+    # prediction: the coupled chain's modes against the paper's values
+    pairs = []
+    for name in exp.axes:
+        ref_axis = paper.ELEMENT_FREQUENCIES_HZ.get(f"axis_{name}")
+        if ref_axis is not None:
+            pairs.append((f"axis {name.upper()}: lowest mode, motor held", ref_axis,
+                          min(modes[name]["motor_clamped_hz"])))
+        pairs.append((f"axis {name.upper()}: highest free mode (rotor on coupling)",
+                      paper.ELEMENT_FREQUENCIES_HZ["rotor_on_coupling"],
+                      max(modes[name]["free_hz"])))
+    rtol = THRESHOLDS["frequency"]
+    parts = [(lab, ref, f, V.judge_value(f, ref, rtol)) for lab, ref, f in pairs]
+    rep.add(Row("coupled modes of the chain vs the paper's eigenfrequencies (Hz)",
+                ", ".join(f"{ref}" for _, ref, _, _ in parts),
+                ", ".join(f"{f:.1f}" for _, _, f, _ in parts),
+                ", ".join(_pct(V.relative_deviation(f, ref), 1) for _, ref, f, _ in parts),
+                V.combine(v for *_, v in parts),
+                "prediction of the calibrated chain: " + "; ".join(
+                    f"{lab} {f:.1f} Hz vs {ref} ({v})" for lab, ref, f, v in parts)
+                + ". In a chain each spring is loaded by more than one inertia, so the "
+                  "modes differ from the single-element values",
+                f"|deviation| <= {_thr('frequency')} each"))
+    rep.details["coupled_modes_hz"] = modes
+
+
+def _resonance_rows(exp: Experiment, rep: Report, quick: bool) -> dict:
+    """The closed-cascade compliance peak: an input (the gains are tuned to put it at the
+    paper's 19.4 Hz)."""
+    from .linear import linear_model
+
+    res = {}
+    for name, ax in exp.axes.items():
+        lm = linear_model(ax)
+        rz = lm.resonance()
+        res[name] = {"f_hz": float(rz.frequency_hz), "peak_m_per_N": float(rz.peak),
+                     "stable": bool(lm.stable), "kv": ax.gains.kv, "kp": ax.gains.kp,
+                     "ti": ax.gains.ti}
+    ref = paper.MOTOR_RESONANCE_HZ
+    rerun = ""
+    if not quick:
+        from .tuning import tune
+
+        t0 = time.perf_counter()
+        retuned = tune(exp.machine.axes, resonance_hz=ref)
+        rep.timing["tune() re-run"] = time.perf_counter() - t0
+        drift = max(abs(getattr(retuned[n], k) / getattr(exp.machine.axes[n].gains, k) - 1)
+                    for n in retuned for k in ("kv", "kp", "ti", "kp_i", "ti_i"))
+        rep.details["tune_rerun_max_relative_difference"] = drift
+        rerun = f"; tune() re-run: gains differ from the shipped ones by {drift:.1e} at most"
+    else:
+        rep.not_run.append("re-run of tune() (quick)")
+    devs = {n: V.relative_deviation(v["f_hz"], ref) for n, v in res.items()}
+    worst = max(devs.values(), key=abs)
+    verdict = V.judge_input(ref * (1 + worst), ref, THRESHOLDS["tuning"])
+    unstable = [n.upper() for n, v in res.items() if not v["stable"]]
+    if unstable:
+        verdict = V.NOT_REPRODUCED
+    rep.add(Row("motor resonance = closed-cascade compliance peak (Hz)", f"{ref}",
+                ", ".join(f"{n.upper()} {v['f_hz']:.2f}" for n, v in res.items()),
+                f"{_pct(worst)} (worst)", verdict,
+                "tuning target: the shipped gains come from tune(axes, resonance_hz=19.4) "
+                "(DESIGN 3.5); not a mechanical mode of any plausible chain"
+                + (f"; UNSTABLE: {', '.join(unstable)}" if unstable else "") + rerun,
+                f"residual <= {_thr('tuning')}, all loops stable"))
+    rep.details["closed_loop_resonance"] = res
+    return res
+
+
+# =========================================================================== lines
+
+
+def _line(s: dict, ax: str, m: str, f: float) -> tuple[float | None, float]:
+    """(frequency of the line found or None, amplitude or floor value) from a summary."""
+    return s[line_key(ax, m, f, "f")], s[line_key(ax, m, f)]
+
+
+def _tooth_rows(rep: Report, base: dict, f_t: float, teeth: int, ax: str) -> None:
+    rtol = THRESHOLDS["frequency"]
+    f_found, _ = _line(base, ax, "peaks", f_t)
+    ref = paper.TOOTH_PASSING_MEASURED_HZ
+    n_rpm = f_t / teeth * 60.0
+    rep.add(Row("tooth passing peak (Hz), measured (Fig. 8)", f"{ref}",
+                "no line" if f_found is None else
+                f"{f_found:.2f} ({ax.upper()}, envelope spectrum of {base['section']})",
+                "-" if f_found is None else _pct(V.relative_deviation(f_found, ref)),
+                V.judge_value(f_found, ref, rtol),
+                f"the run's f_t = n Z / 60 = {n_rpm:.1f} rpm x {teeth} / 60 = {f_t:.2f} Hz "
+                f"(spindle angle of the run)" + ("; no line within "
+                                                 f"{_thr('line_tol_hz')} of it"
+                                                 if f_found is None else ""),
+                f"|deviation| <= {_thr('frequency')}"))
+    printed, evaluated = paper.TOOTH_PASSING_PRINTED_HZ, paper.TOOTH_PASSING_HZ
+    rep.add(Row("tooth passing frequency eq. 19 (Hz)", f"{printed} (printed)",
+                f"{f_t:.2f} (run)", f"printed {_pct(V.relative_deviation(printed, evaluated))} "
+                f"vs eq. 19", V.judge_erratum(printed, evaluated, f_t, THRESHOLDS["erratum"]),
+                f"eq. 19 with the paper's n = {paper.SPINDLE_RPM:g} rpm, Z = {paper.TEETH}: "
+                f"{evaluated:.2f} Hz (corrected value; DESIGN 3.3); the run's f_t = "
+                f"{f_t:.2f} Hz", f"printed vs evaluated > {_thr('erratum')} is an erratum"))
+    for k, ref in zip((2, 3, 4), paper.HARMONICS_MEASURED_HZ, strict=True):
+        fk, _ = _line(base, ax, "peaks", k * f_t)
+        rep.add(Row(f"harmonic {k} f_t (Hz), measured (Fig. 8)", f"{ref}",
+                    "no line" if fk is None else f"{fk:.2f}",
+                    "-" if fk is None else _pct(V.relative_deviation(fk, ref)),
+                    V.judge_value(fk, ref, rtol),
+                    f"model line at {k} x {f_t:.2f} = {k * f_t:.2f} Hz; the paper's value is "
+                    f"{_pct(V.relative_deviation(ref, k * paper.TOOTH_PASSING_MEASURED_HZ), 1)}"
+                    f" off {k} x its measured {paper.TOOTH_PASSING_MEASURED_HZ} Hz",
+                    f"|deviation| <= {_thr('frequency')}"))
+
+
+# =========================================================================== variants
+
+
+def _variants(exp: Experiment, run_exp: Experiment, steady: str | None, quick: bool,
+              kv_factors) -> dict:
+    """The co-simulation variants of the sweep: name, gains entry (sweep's format)."""
+    t_end = exp.sections[steady][1] if steady and not quick else run_exp.t_end
+    var_exp = run_exp.with_window(t_end=t_end)
+    reuse = math.isclose(t_end, run_exp.t_end)  # the baseline run covers the same window
+    runs, not_run = [], []
+    if not reuse:
+        runs.append({"name": "baseline", "gains": {}})
+    if quick:
+        not_run += ["variant friction and screw drag off (quick)",
+                    "variant dt/2 (quick): no dt/2 noise estimate",
+                    "windows across and before the A->B feed change (quick)",
+                    "following error and mean force of sections after the first (quick)"]
+    else:
+        runs.append({"name": "friction off", "gains": {"axes": {
+            "table.mu": 0.0, "screw.preload_torque": 0.0, "screw.bearing_torque": 0.0}}})
+        runs.append({"name": "dt/2", "gains": {"dt": exp.dt / 2}})
+    factors = list(kv_factors or ((0.5, 1.0, 2.0) if quick else (0.5, 1.0, 1.5, 2.0)))
+    kv0 = exp.axes["x"].gains.kv
+    kv = []
+    for f in factors:
+        name = "baseline" if math.isclose(f, 1.0) else f"kv x {f:g}"
+        if name != "baseline" and name not in [r["name"] for r in runs]:
+            runs.append({"name": name, "gains": {"kv": kv0 * f}})
+        kv.append((kv0 * f, name))
+    return {"experiment": var_exp, "runs": runs, "reuse_base": reuse, "kv": kv,
+            "not_run": not_run}
+
+
+def _transition_windows(exp, r, quick, analyse) -> dict:
+    """Summaries of 1 s across the first feed change and of the steady second before it."""
+    labels = list(exp.sections)
+    if quick or len(labels) < 2:
+        return {}
+    tB = exp.sections[labels[1]][0]
+    name = f"{labels[0]}->{labels[1]}"
+    return {"change": name,
+            "across": analyse(r, window=(tB - 0.5, tB + 0.5)),
+            "steady": analyse(r, window=(tB - 1.5, tB - 0.5)),
+            "before": analyse(r, window=(tB - 0.6, tB - 0.1)),
+            "after": analyse(r, window=(tB + 0.1, tB + 0.6))}
+
+
+def _line_text(s: dict, ax: str, f0: float) -> str:
+    parts = []
+    for m in _METHODS:
+        f, a = _line(s, ax, m, f0)
+        parts.append(f"{m} no line (floor {a:.2g} m/s^2)" if f is None
+                     else f"{m} line at {f:.2f} Hz, {a:.3g} m/s^2")
+    return f"{ax.upper()} " + ", ".join(parts)
+
+
+def _resonance_line_row(rep, exp, r, seg, base, by_name, windows, f_res, f_t) -> None:
+    """Paper Fig. 8: a line at the 19.4 Hz resonance in the envelope spectrum of the steady
+    cut. Per axis: a line within the search width in both envelope methods."""
+    tol = THRESHOLDS["line_tol_hz"]
+    per_axis = {ax: V.REPRODUCED if all(_line(base, ax, m, f_res[ax])[0] is not None
+                                        for m in _METHODS) else V.NOT_REPRODUCED
+                for ax in exp.axes}
+    probes = [("baseline", base)] + [(n, s) for n, s in by_name.items()
+                                     if n in ("friction off", "dt/2")]
+    if windows:
+        probes += [(f"1 s across {windows['change']}", windows["across"]),
+                   (f"1 s steady before {windows['change']}", windows["steady"])]
+    variant_rows = []
+    for name, s in probes:
+        for ax in exp.axes:
+            for m in _METHODS:
+                f, a = _line(s, ax, m, f_res[ax])
+                variant_rows.append({"variant": name, "axis": ax.upper(), "envelope": m,
+                                     "line (Hz)": "no line" if f is None else f"{f:.2f}",
+                                     "amplitude or floor (m/s^2)": a})
+    rep.add_table(Table(f"Envelope line at the closed-loop resonance (+-{tol:g} Hz), per "
+                        "variant", ("variant", "axis", "envelope", "line (Hz)",
+                                    "amplitude or floor (m/s^2)"), variant_rows))
+    # the operating point that decides whether anything excites the resonance
+    op = []
+    for ax in exp.axes:
+        v = np.asarray(r[f"{ax}.v_table"][seg])
+        vm = float(np.mean(v))
+        dv = float(np.max(np.abs(v - vm)))
+        lim = exp.axes[ax].limits
+        i_pk = float(np.max(np.hypot(r[f"{ax}.i_d"][seg], r[f"{ax}.i_q"][seg])))
+        u_pk = float(np.max(np.hypot(r[f"{ax}.u_d"][seg], r[f"{ax}.u_q"][seg])))
+        op.append(f"{ax.upper()}: table speed {abs(vm) * 1e3:.2f} mm/s, vibration velocity "
+                  f"up to {dv * 1e3:.2f} mm/s ({'never reverses' if dv < abs(vm) else 'reverses'}"
+                  f" the sliding direction), |i| <= {i_pk / lim.i_max * 100:.1f} % of i_max, "
+                  f"|u| <= {u_pk / lim.u_max * 100:.1f} % of u_max")
+    steps = 1.0 / (f_t * r.dt)
+    text = "; ".join(f"{name}: " + ", ".join(_line_text(s, ax, f_res[ax]) for ax in exp.axes)
+                     for name, s in probes)
+    not_run = [n for n in rep.not_run if n.startswith(("variant", "windows"))]
+    where = ", ".join(f"{a.upper()} {f:.2f}" for a, f in f_res.items())
+    reason = (f"searched at the run's closed-loop resonance ({where} Hz). "
+              f"{text}. Operating point of the steady cut: {'; '.join(op)}; "
+              f"{steps:.2f} steps of dt per tooth period (alias lines of the point-sampled "
+              f"force below f_t unless integer)."
+              + (f" Not run: {'; '.join(not_run)}." if not_run else ""))
+    verdict = V.combine(per_axis.values())
+    rep.add(Row("resonance line in the envelope spectrum of the steady cut (Fig. 8)",
+                f"{paper.MOTOR_RESONANCE_HZ} (seen)",
+                ", ".join(f"{a.upper()} {'line' if v == V.REPRODUCED else 'no line'}"
+                          for a, v in per_axis.items()), "-", verdict, reason,
+                f"line within +-{tol:g} Hz in both envelopes, per axis"))
+
+
+def _kv_rows(rep, exp, by_name, kv, f_res, f_t):
+    """Fig. 9: per line and axis, the trend of the envelope line with K_v against the
+    numerical uncertainty of the same quantity (dt/2 and peaks vs Hilbert)."""
+    kv_rows, trends = [], {}
+    for kv_val, name in kv:
+        s = by_name[name]
+        row = {"K_v (1/s)": kv_val, "K_v ((m/min)/mm)": kv_val / (1000.0 / 60.0)}
+        for ln, k in FIG9_LINES.items():
+            for ax in exp.axes:
+                f0 = f_res[ax] if k is None else k * f_t
+                fl, a = _line(s, ax, "peaks", f0)
+                row[f"{ax.upper()} {ln} (m/s^2)"] = "no line" if fl is None else a
+        kv_rows.append(row)
+    base, half = by_name["baseline"], by_name.get("dt/2")
+    from .tuning import kv_study
+
+    kv_vals = [x for x, _ in kv]
+    lin = {}
+    for ax in exp.axes:
+        fl = [f_res[ax] if k is None else k * f_t for k in FIG9_LINES.values()]
+        rows = kv_study(exp.axes[ax], kv_values=kv_vals, freqs_hz=fl)
+        lin[ax] = {f: [row["compliance"][f] for row in rows] for f in fl}
+    for ln, k in FIG9_LINES.items():
+        expected = paper.FIG9_TRENDS[ln]
+        parts, texts = [], []
+        for ax in exp.axes:
+            f0 = f_res[ax] if k is None else k * f_t
+            vals = {m: [(_line(by_name[n], ax, m, f0)[1]
+                         if _line(by_name[n], ax, m, f0)[0] is not None else None)
+                        for _, n in kv] for m in _METHODS}
+            noise_parts = {}
+            b = _line(base, ax, "peaks", f0)
+            if half is not None:
+                h = _line(half, ax, "peaks", f0)
+                if b[0] is not None and h[0] is not None:
+                    noise_parts["dt/2"] = abs(h[1] / b[1] - 1)
+            else:
+                noise_parts["dt/2"] = None
+            tr_p, r_p = V.trend(vals["peaks"], 0.0)
+            tr_h, r_h = V.trend(vals["hilbert"], 0.0)
+            if r_p is not None and r_h is not None:
+                noise_parts["peaks vs Hilbert"] = abs(r_p - r_h)
+            known = [v for v in noise_parts.values() if v is not None]
+            noise = max(known) if known else 0.0
+            tr, r = V.trend(vals["peaks"], noise)
+            v = V.judge_trend(vals["peaks"], expected, noise)
+            parts.append(v)
+            trends[(ln, ax)] = {"kv": [x for x, _ in kv], "values": vals["peaks"],
+                                "hilbert": vals["hilbert"], "noise": noise,
+                                "noise_parts": noise_parts, "trend": tr, "change": r,
+                                "f_hz": f0, "verdict": v}
+            nz = ", ".join(f"{kk} {'not run' if vv is None else f'{vv * 100:.2f} %'}"
+                           for kk, vv in noise_parts.items()) or "no line to compare"
+            vt = ("no line" if r is None else
+                  f"{tr} {_pct(r)} ({vals['peaks'][0]:.4g} -> {vals['peaks'][-1]:.4g} m/s^2)")
+            c = lin[ax][f0]
+            texts.append(f"{ax.upper()} at {f0:.2f} Hz: {vt}; noise {noise * 100:.2f} % "
+                         f"({nz}); Hilbert envelope "
+                         + ("no line" if r_h is None else f"{tr_h} {_pct(r_h)}")
+                         + f"; linear compliance {_pct(c[-1] / c[0] - 1)}")
+        kvs = ", ".join(f"{x / (1000 / 60):.2f}" for x, _ in kv)
+        rep.add(Row(f"Fig. 9: envelope line {ln} vs K_v", f"{expected} with K_v",
+                    "; ".join(f"{ax.upper()} {trends[(ln, ax)]['trend']}" for ax in exp.axes),
+                    "; ".join(f"{ax.upper()} {_pct(trends[(ln, ax)]['change'])}"
+                              for ax in exp.axes), V.combine(parts),
+                    f"K_v = {kvs} (m/min)/mm. " + "; ".join(texts),
+                    "|change| > noise of the same quantity, per axis"))
+    cols = tuple(kv_rows[0]) if kv_rows else ()
+    return Table("K_v sweep: envelope lines (peak envelope, first section)", cols,
+                 kv_rows), trends
+
+
+# =========================================================================== predictions
+
+
+def _section_slices(exp, r, skip: float = 0.2) -> dict:
+    """Steady part of every section in the run (``skip`` s after its start)."""
     out = {}
-    for ax in "xy":
-        dev = (r[f"tcp_{ax}"] - r[f"{ax}_ref"])[a] * 1e6
-        out[ax] = {"mean": float(dev.mean()), "std": float(dev.std()), "ptp": float(np.ptp(dev))}
+    for label, (t0, t1) in exp.sections.items():
+        a = int(np.searchsorted(r.t, t0 + skip))
+        b = min(int(np.searchsorted(r.t, t1)), len(r.t))
+        if b - a >= 1000 and t0 >= r.meta["t_start"] - 1e-9:
+            out[label] = slice(a, b)
     return out
 
 
-def _resonance_search(exp, r, spec, carriers, A, quick, rep) -> dict:
-    """Envelope line at 19.4 +- 1 Hz in variants that switch one candidate cause off."""
-    f0, tol = paper.MOTOR_RESONANCE_HZ, RESONANCE_TOL_HZ
-
-    def probe(res: CosimResult, seg: slice, label: str) -> dict:
-        row = {"variant": label}
-        for ax in "xy":
-            for m in ("peaks", "hilbert"):
-                es = envelope_spectrum(res, ax, seg, m, carriers[ax])
-                ln = _line(es, f0, tol)
-                row[f"{ax}.{m}"] = {"line": ln, "value_at_19.4": _value_at(es, f0),
-                                    "value_at_f_t": _value_at(es, paper.TOOTH_PASSING_HZ)}
-        return row
-
-    rows = [probe(r, A, "baseline: steady cut, section A")]
-    base_exp = exp.with_window(t_end=exp.t_start + 1.5) if quick else exp.with_window(
-        t_end=exp.sections["A"][1])
-    if not quick:
-        nofr = base_exp.with_axes(**{"table.mu": 0.0, "screw.preload_torque": 0.0,
-                                     "screw.bearing_torque": 0.0})
-        rr = cosimulate(nofr)
-        rows.append(probe(rr, rr.section("A"), "guide friction and screw drag off"))
-        rh = cosimulate(base_exp.with_dt(exp.dt / 2))
-        rows.append(probe(rh, rh.section("A"), "dt halved (alias check, DESIGN 6)"))
-        tB = exp.sections["B"][0]
-        sl = slice(int(np.searchsorted(r.t, tB - 0.5)), int(np.searchsorted(r.t, tB + 0.5)))
-        rows.append(probe(r, sl, "1 s across the A->B feed change (Fig. 7 window)"))
-        steady = slice(int(np.searchsorted(r.t, tB - 1.5)), int(np.searchsorted(r.t, tB - 0.5)))
-        rows.append(probe(r, steady, "1 s of steady cut before the A->B change"))
-    any_line = [row["variant"] for row in rows
-                if any(row[k]["line"] is not None for k in row if k != "variant")]
-    base_line = any(rows[0][k]["line"] is not None for k in rows[0] if k != "variant")
-    reason = (
-        "no line within 19.4 +- 1 Hz in the envelope spectra of the steady cut (X and Y, "
-        "peak and Hilbert envelopes). The closed cascade resonates at 19.4 Hz, but in the "
-        "model nothing excites it in a steady cut: the force is periodic with f_t = 66.33 Hz "
-        "(lines at k f_t only; one tooth in the cut at a time, a_e = 8 mm), the guide "
-        "friction at 4.7 mm/s per axis is in the sliding regime and constant (the vibration "
-        "velocity, ~1 mm/s, never reverses it), and the motor stays far from its current and "
-        "voltage limits at 17.6 rpm. Only the feed change A->B raises the broadband content "
-        "at 19.4 Hz (a transient, no distinct line). Lines near 16.3 Hz with a 1 Hz family "
-        "are aliases of the point-sampled tooth force (150.75 steps per tooth): they vanish "
-        "at dt/2. An excitation not in the model (e.g. encoder quantisation, spindle or "
-        "structure-borne disturbances of the real machine) would be needed; none was added."
-    )
-    if base_line:
-        reason = ("a line within 19.4 +- 1 Hz appears in the steady cut; see the variants in "
-                  "the details for which candidate switches it off")
-    rep.add("19.4 Hz line in the envelope spectrum of the steady cut (Fig. 8)",
-            f"{f0} (seen)", "line present" if base_line else "no line",
-            "-", "reproduced" if base_line else "not reproduced", reason)
-    return {"variants": rows, "variants_with_a_line": any_line}
+def _following_error_row(rep, exp, r) -> None:
+    """Steady following error of the position loop, e = v (1 - k_ff,v) / K_v (type-1 loop
+    with an integrating speed loop; Groß, Hamann, Wiegärtner, *Electrical Feed Drives*)."""
+    rtol = THRESHOLDS["following_error"]
+    parts = []
+    for label, sl in _section_slices(exp, r).items():
+        for ax in exp.axes:
+            t = r.t[sl]
+            xr = r[f"{ax}.x_ref"][sl]
+            v = float((xr[-1] - xr[0]) / (t[-1] - t[0]))
+            axis = exp.axes[ax]
+            pred = v * (1.0 - axis.control.kff_v) / axis.gains.kv
+            ours = float(np.mean(r[f"{ax}.e_x"][sl]))
+            parts.append((f"{label} {ax.upper()}", pred, ours,
+                          V.judge_value(ours, pred, rtol) if pred != 0 else V.NOT_REPRODUCED))
+    if not parts:
+        return
+    rep.add(Row("steady following error per section and axis (um)", "no paper value",
+                ", ".join(f"{n} {o * 1e6:.3f}" for n, _, o, _ in parts),
+                ", ".join(f"{n} {_pct(V.relative_deviation(o, p))}" for n, p, o, _ in parts),
+                V.combine(v for *_, v in parts),
+                "prediction v (1 - k_ff,v) / K_v: " + ", ".join(
+                    f"{n} {p * 1e6:.3f} um" for n, p, _, _ in parts)
+                + "; v from the set-point, mean of the controller's error e_x 0.2 s after "
+                  "each section starts", f"|deviation| <= {_thr('following_error')} each"))
 
 
-def _kv_sweep(exp, kvs, carriers, f_t, base, kv0):
-    rows, curves = [], {}
-    for kv in kvs:
-        res = base if (base is not None and math.isclose(kv, kv0)) else cosimulate(exp, kv=kv)
-        A = res.section("A")
-        if A.stop - A.start < 1000:
-            A = res.analysed
-        row = {"kv": kv, "kv_m_min_mm": kv / (1000 / 60)}
-        for ax in "xy":
-            es = envelope_spectrum(res, ax, A, "peaks", carriers[ax])
-            row[ax] = {"at_19.4": _value_at(es, 19.4),
-                       "line_19.4": _line(es, 19.4, RESONANCE_TOL_HZ),
-                       "at_66.6": (_line(es, f_t, 1.0) or (None, _value_at(es, f_t)))[1],
-                       "at_133.3": (_line(es, 2 * f_t, 1.0) or (None, _value_at(es, 2 * f_t)))[1]}
-            if ax == "x":
-                curves[f"Kv = {kv / (1000 / 60):.2f} (m/min)/mm"] = (es.f, es.a)
-        rows.append(row)
-    return rows, curves
+def _mean_force_row(rep, exp, r) -> None:
+    """Mean cutting force per section vs the Kienzle integral over h = f_z sin(phi)."""
+    from .process.forces import mean_cutting_force
+
+    setup = exp.process
+    cutter = setup.cutter
+    coef = setup.material.kienzle.coefficients(setup.force_model, cutter.kappa)
+    a_p = setup.workpiece.a_p
+    R = cutter.diameter / 2.0
+    rtol = THRESHOLDS["mean_force"]
+    parts = []
+    for label, sl in _section_slices(exp, r).items():
+        t = r.t[sl]
+        f_t = tooth_passing_of(r, sl)
+        d = np.hypot(np.diff(r["x_ref"][sl][[0, -1]]), np.diff(r["y_ref"][sl][[0, -1]]))[0]
+        v_f = float(d / (t[-1] - t[0]))
+        f_z = v_f / f_t
+        engaged = float(np.mean(r["h"][sl] > 0.0)) * 2.0 * math.pi   # per tooth
+        pred = mean_cutting_force(coef, a_p, f_z, engaged, cutter.teeth)
+        ours = float(np.hypot(np.mean(r["F_x"][sl]), np.mean(r["F_y"][sl])))
+        parts.append((label, pred, ours, V.judge_value(ours, pred, rtol), f_z, engaged))
+    if not parts:
+        return
+    rep.add(Row("mean cutting force per section (N)", "no paper value",
+                ", ".join(f"{n} {o:.2f}" for n, _, o, *_ in parts),
+                ", ".join(f"{n} {_pct(V.relative_deviation(o, p))}" for n, p, o, *_ in parts),
+                V.combine(p[3] for p in parts),
+                "prediction Z/(2pi) |integral of the Kienzle force over h = f_z sin(phi)|: "
+                + ", ".join(f"{n} {p:.2f} N (f_z = {fz * 1e3:.4f} mm, engagement "
+                            f"{math.degrees(e):.1f} deg, a_e = "
+                            f"{R * (1 - math.cos(e)) * 1e3:.2f} mm)"
+                            for n, p, _, _, fz, e in parts)
+                + f"; force model {setup.force_model!r}; f_z and the engagement arc from the "
+                  "run's set-point speed, spindle angle and chip record",
+                f"|deviation| <= {_thr('mean_force')} each"))
 
 
-def _trend(values) -> str:
-    d = np.diff(values)
-    if np.all(d > 0):
-        return "rises"
-    if np.all(d < 0):
-        return "falls"
-    return "not monotonic"
+def _transition_row(rep, windows) -> None:
+    """Fig. 7: the envelope falls at the A -> B feed change (half the chip)."""
+    if not windows:
+        return
+    parts, texts = [], []
+    for ax in "xy":
+        rel = {m: windows["after"][f"{ax}.{m}.mean"] / windows["before"][f"{ax}.{m}.mean"] - 1
+               for m in _METHODS}
+        noise = abs(rel["peaks"] - rel["hilbert"])
+        vals = [windows["before"][f"{ax}.peaks.mean"], windows["after"][f"{ax}.peaks.mean"]]
+        v = V.judge_trend(vals, paper.FIG7_AB_TREND, noise)
+        parts.append(v)
+        texts.append(f"{ax.upper()}: peak envelope {vals[0]:.3g} -> {vals[1]:.3g} m/s^2 "
+                     f"({_pct(rel['peaks'], 1)}), Hilbert {_pct(rel['hilbert'], 1)}, noise "
+                     f"(peaks vs Hilbert) {noise * 100:.1f} %")
+    rep.add(Row(f"envelope change at {windows['change']} (Fig. 7)",
+                f"{paper.FIG7_AB_TREND} (\"downward inclination\")",
+                "; ".join(t.split(" (")[0] for t in texts), "-", V.combine(parts),
+                "mean envelope 0.1-0.6 s before vs after the change: " + "; ".join(texts),
+                "|change| > peaks-vs-Hilbert difference, per axis"))
 
 
-def _kv_rows(rep: Report, rows, lin, ax) -> None:
-    kv_txt = ", ".join(f"{r['kv_m_min_mm']:.2f}" for r in rows)
-    for key, f_lin, want, paper_txt in (("at_19.4", 19.4, "falls", "falls with Kv"),
-                                        ("at_66.6", 66.33, "rises", "rises with Kv"),
-                                        ("at_133.3", 132.67, "rises", "rises with Kv")):
-        vals = [r[ax][key] for r in rows]
-        lin_vals = [row["compliance"][f_lin] for row in lin[ax]]
-        tr, tr_lin = _trend(vals), _trend(lin_vals)
-        ours = (f"{tr} ({', '.join(f'{v:.3g}' for v in vals)} m/s^2 at Kv = {kv_txt} "
-                f"(m/min)/mm, axis {ax.upper()}); linear compliance {tr_lin}")
-        note = ""
-        if key == "at_19.4":
-            note = (" At 19.4 Hz there is no line in the model (row above): these are "
-                    "broadband floor values, not a resonance amplitude.")
-        rep.add(f"Fig. 9: envelope amplitude at {key[3:]} Hz vs K_v", paper_txt, ours, "-",
-                "reproduced" if tr == want else "not reproduced",
-                f"co-simulated trend {tr}, linear prediction (compliance at {f_lin} Hz) "
-                f"{tr_lin}.{note}")
+def _linear_row(rep, exp, r, seg, f_t) -> None:
+    """Linear prediction |G_acc(j 2 pi k f_t)| |F(k f_t)| vs the co-simulated acceleration."""
+    from .linear import linear_model
+
+    fs = 1.0 / r.dt
+    tol = THRESHOLDS["line_tol_hz"]
+    parts = []
+    for ax in exp.axes:
+        lm = linear_model(exp.axes[ax])
+        fF, sF = signals.amplitude_spectrum(r[f"F_{ax}"][seg], fs, fmax=500.0)
+        fa, sa = signals.amplitude_spectrum(r[f"{ax}.a_table"][seg], fs, fmax=500.0)
+        for k in range(1, 5):
+            fk = k * f_t
+            G = abs(lm.frequency_response("compliance_acc", [2 * np.pi * fk])[0, 0, 0])
+            pF, pa = signals.peak_near(fF, sF, fk, tol), signals.peak_near(fa, sa, fk, tol)
+            if pF is None or pa is None:
+                parts.append((f"{ax.upper()} {k}", None, None, V.NOT_REPRODUCED))
+                continue
+            pred = G * pF.amplitude
+            parts.append((f"{ax.upper()} {k}", pred, float(pa.amplitude),
+                          V.judge_value(float(pa.amplitude), pred, THRESHOLDS["linear"])))
+    rep.add(Row("table acceleration at k f_t, co-simulation vs linear model (m/s^2)",
+                "no paper value",
+                ", ".join(f"{n}: {'-' if o is None else f'{o:.3g}'}" for n, _, o, _ in parts),
+                ", ".join(f"{n}: {'-' if o is None else _pct(V.relative_deviation(o, p))}"
+                          for n, p, o, _ in parts), V.combine(v for *_, v in parts),
+                "linear |G_acc(j 2 pi k f_t)| |F(k f_t)| with the co-simulated force spectrum "
+                "(k = 1..4, both axes): " + ", ".join(
+                    f"{n}: {'-' if p is None else f'{p:.3g}'}" for n, p, _, _ in parts),
+                f"|deviation| <= {_thr('linear')} each"))
 
 
-def _figures(outdir, exp, r, spec, carriers, curves, f_t, main_ax, quick) -> list[str]:
+# =========================================================================== figures
+
+
+def _figures(outdir, exp, r, base, trends, f_res, f_t, main_ax, quick) -> list[str]:
     from . import plots
 
     files = []
     fs = 1.0 / r.dt
-    # Fig. 7 style: 1 s with the A->B transition (or the first second in quick mode)
-    if "B" in exp.sections and not quick:
-        tB = exp.sections["B"][0]
-        t0, t1 = tB - 0.5, tB + 0.5
+    labels = list(exp.sections)
+    if len(labels) > 1 and not quick:
+        tB = exp.sections[labels[1]][0]
+        t0, t1, trans = tB - 0.5, tB + 0.5, {f"feed change {labels[0]}->{labels[1]}": tB}
     else:
-        t0, t1 = r.t[r.analysed][0], r.t[r.analysed][0] + 1.0
+        t0 = r.t[r.analysed][0]
+        t1, trans = t0 + 1.0, None
     sl = slice(int(np.searchsorted(r.t, t0)), int(np.searchsorted(r.t, t1)))
     acc = r[f"{main_ax}.a_table"]
-    env = signals.envelope(acc, fs, method="peaks", f_ref=carriers[main_ax], periods=1.0)
+    env = signals.envelope(acc, fs, method="peaks", f_ref=base[f"{main_ax}.carrier_hz"],
+                           periods=1.0)
     fig = plots.plot_time_envelope(r.t[sl], acc[sl], env[sl],
                                    labels=[f"table acceleration {main_ax.upper()}"],
-                                   transitions=[exp.sections["B"][0]] if not quick else None)
+                                   transitions=trans)
     files.append(str(plots.save(fig, outdir / "fig7_time_envelope.png")))
-    # Fig. 8 style
     for ax in "xy":
-        es = spec[ax]["peaks"]
-        fig = plots.plot_envelope_spectrum(es.f, es.a, label=f"envelope, axis {ax.upper()}",
-                                           f_t=f_t, f_res=paper.MOTOR_RESONANCE_HZ,
-                                           alias=signals.alias_lines(f_t, r.dt, fmax=500))
+        sp = base["spectra"].get(f"{ax}.peaks")
+        if sp is None:
+            continue
+        fig = plots.plot_envelope_spectrum(
+            sp["f"], sp["a"], label=f"peak envelope, axis {ax.upper()}, {base['section']}",
+            f_t=f_t, f_res=f_res[ax],
+            title=f"Envelope spectrum of the table acceleration, axis {ax.upper()}")
         files.append(str(plots.save(fig, outdir / f"fig8_envelope_spectrum_{ax}.png")))
-    # Fig. 9 style
-    fig = plots.plot_kv_spectra(curves, f_t=f_t, f_res=paper.MOTOR_RESONANCE_HZ)
-    files.append(str(plots.save(fig, outdir / "fig9_kv_spectra.png")))
-    # workpiece and forces
+    fig = plots.plot_kv_trend(trends)
+    files.append(str(plots.save(fig, outdir / "fig9_kv_trend.png")))
     fig = plots.plot_workpiece([exp.process.workpiece.polygon, r.polygon_final],
                                path_xy=np.column_stack([r["x_ref"], r["y_ref"]]),
                                labels=["before", "after"])
@@ -415,3 +809,4 @@ def _figures(outdir, exp, r, spec, carriers, curves, f_t, main_ax, quick) -> lis
 
     plt.close("all")
     return files
+

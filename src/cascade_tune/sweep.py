@@ -91,6 +91,8 @@ __all__ = [
     "sweep",
     "SweepResult",
     "summarize",
+    "envelope_spectrum",
+    "line_key",
     "make_variants",
     "apply_variant",
     "carrier_frequency",
@@ -114,9 +116,24 @@ def _fkey(f: float) -> str:
     return f"{round(float(f), 2):g}"
 
 
-def _segment(result, section: str | None) -> tuple[slice, str]:
-    """Samples summarised: ``section`` within the analysed window, else the window."""
+def line_key(axis: str, method: str, f_hz: float, what: str = "a") -> str:
+    """Summary key of a line: ``line_key("x", "peaks", 66.333)`` -> ``"x.peaks.a@66.33Hz"``
+    (``what="f"``: the frequency found, None if no line)."""
+    return f"{axis}.{method}.{what}@{_fkey(f_hz)}Hz"
+
+
+def _segment(result, section: str | None, window=None) -> tuple[slice, str]:
+    """Samples summarised: ``window`` (t0, t1) in s, else ``section`` within the analysed
+    window, else the window."""
     an = result.analysed
+    if window is not None:
+        t0, t1 = (float(v) for v in window)
+        sl = slice(max(int(np.searchsorted(result.t, t0)), an.start),
+                   min(int(np.searchsorted(result.t, t1)), an.stop))
+        if sl.stop - sl.start < _MIN_SECTION_SAMPLES:
+            raise ValueError(f"window {t0:.3f}..{t1:.3f} s holds {max(sl.stop - sl.start, 0)} "
+                             f"samples of the analysed window (need {_MIN_SECTION_SAMPLES})")
+        return sl, f"{t0:.3f}-{t1:.3f} s"
     if section is not None and section in result.meta.get("sections", {}):
         sec = result.section(section)
         sl = slice(max(sec.start, an.start), min(sec.stop, an.stop))
@@ -136,10 +153,36 @@ def tooth_passing_of(result, segment: slice | None = None) -> float:
     return abs(float(psi[-1] - psi[0])) / float(t[-1] - t[0]) / (2.0 * math.pi) * teeth
 
 
+def envelope_spectrum(result, axis: str, segment: slice, method: str = "peaks",
+                      f_ref: float | None = None,
+                      band: tuple[float, float] = HILBERT_BAND) -> signals.EnvelopeSpectrum:
+    """Envelope spectrum of the table acceleration of ``axis`` over the ``segment`` samples.
+
+    The one envelope analysis of :func:`summarize` and ``cascade-tune reproduce`` (paper
+    Sect. 4; docs/model.md, "Envelope"): ``"peaks"``, a spline through one local maximum per
+    period of the carrier ``f_ref`` (default :func:`carrier_frequency` of the segment), or
+    ``"hilbert"``, the Hilbert envelope of the ``band`` band-pass. The envelope is taken of
+    the whole record and then cut to the segment (no edge effects at the segment's ends).
+    """
+    fs = 1.0 / result.dt
+    acc = np.asarray(result[f"{axis}.a_table"], dtype=float)
+    t0 = float(result.t[0])
+    seg = (float(result.t[segment][0]) - t0, float(result.t[segment][-1]) - t0)
+    if method == "hilbert":
+        return signals.vibration_amplitude(acc, fs, method="hilbert", band=tuple(band),
+                                           segment=seg)
+    if method != "peaks":
+        raise ValueError(f"method must be 'peaks' or 'hilbert', got {method!r}")
+    fc = f_ref if f_ref is not None else carrier_frequency(acc[segment], fs)
+    return signals.vibration_amplitude(acc, fs, method="peaks", f_ref=fc, periods=1.0,
+                                       segment=seg)
+
+
 def summarize(
     result,
     *,
     section: str | None = "A",
+    window: tuple[float, float] | None = None,
     f_ref: str | float = "carrier",
     band: tuple[float, float] = HILBERT_BAND,
     lines_hz: Sequence[float] | None = None,
@@ -174,6 +217,8 @@ def summarize(
         within ``tol_hz`` of ``f`` (:func:`cascade_tune.peak_near`, frequency and amplitude
         refined between bins); if no line is there, ``f@`` is None and ``a@`` the spectrum's
         value at ``f`` (a floor, not a line amplitude).
+    ``{ax}.{m}.mean``
+        Mean of the envelope over the interval, m/s² (the level of Fig. 7).
     ``{ax}.{m}.top``
         The ``n_peaks`` largest peaks of that spectrum, ``[[f, a], ...]``.
     ``{ax}.tcp_dev.mean``, ``.std``, ``.max_abs``
@@ -195,6 +240,8 @@ def summarize(
     result : CosimResult
     section : str or None, default "A"
         Section label to summarise (the paper analyses section A).
+    window : (t0, t1), optional
+        Summarise this interval (s, within the analysed window) instead of a section.
     f_ref : "carrier", "f_t" or float, default "carrier"
         Carrier of the peak envelope: the largest acceleration line above 300 Hz
         (:func:`carrier_frequency`), the tooth passing frequency, or a frequency in Hz.
@@ -220,9 +267,7 @@ def summarize(
     """
     r = result
     fs = 1.0 / r.dt
-    seg, label = _segment(r, section)
-    an = r.analysed
-    t_an0 = float(r.t[an][0])
+    seg, label = _segment(r, section, window)
     t_from, t_to = float(r.t[seg][0]), float(r.t[seg][-1])
     sim_time = float(len(r.t) * r.dt)
     wall = r.meta.get("wall_s")
@@ -242,12 +287,10 @@ def summarize(
     lines = list(lines_hz) if lines_hz is not None else (
         [paper.MOTOR_RESONANCE_HZ] + ([f_t, 2.0 * f_t] if f_t > 0 else []))
     spec_out: dict[str, dict] = {}
-    relative = (t_from - t_an0, t_to - t_an0)
     for ax in ("x", "y"):
         key = f"{ax}.a_table"
         if key not in r:
             continue
-        acc_an = np.asarray(r[key][an], dtype=float)
         acc_seg = np.asarray(r[key][seg], dtype=float)
         out[f"{ax}.acc_rms"] = float(np.sqrt(np.mean(acc_seg**2)))
         if f_ref == "carrier":
@@ -258,13 +301,12 @@ def summarize(
             fc = float(f_ref)
         out[f"{ax}.carrier_hz"] = fc
         for m in ("peaks", "hilbert"):
-            kw = (dict(method="peaks", f_ref=fc, periods=1.0) if m == "peaks"
-                  else dict(method="hilbert", band=tuple(band)))
             try:
-                es = signals.vibration_amplitude(acc_an, fs, segment=relative, **kw)
+                es = envelope_spectrum(r, ax, seg, m, fc, band)
             except ValueError as e:
                 warnings.append(f"{ax}.{m}: {e}")
                 continue
+            out[f"{ax}.{m}.mean"] = float(np.mean(es.envelope))
             for f0 in lines:
                 pk = es.peak_near(f0, tol_hz)
                 k = _fkey(f0)
@@ -345,6 +387,36 @@ def _gain_entry(entry) -> tuple[Any, dict]:
                      f"(per axis), not a mix: {sorted(map(str, keys))}")
 
 
+#: Keys of a ``gains=[...]`` entry that change the experiment rather than the gains.
+EXPERIMENT_KEYS = ("dt", "axes")
+
+
+def _entry(entry) -> tuple[list, dict]:
+    """Steps and flat params of one ``gains=[...]`` entry; a dict entry may also carry
+    ``"dt"`` (fixed step, s: :meth:`Experiment.with_dt`) and ``"axes"`` (dotted axis
+    parameter changes for both axes: :meth:`Experiment.with_axes`), applied first."""
+    steps, params = [], {}
+    if isinstance(entry, Mapping) and set(entry) & set(EXPERIMENT_KEYS):
+        entry = dict(entry)
+        if "dt" in entry:
+            dt = float(entry.pop("dt"))
+            if not dt > 0:
+                raise ValueError(f"a variant's dt must be > 0 s, got {dt!r}")
+            steps.append(("dt", dt))
+            params["dt"] = dt
+        if "axes" in entry:
+            ch = entry.pop("axes")
+            if not isinstance(ch, Mapping) or not ch:
+                raise ValueError(f"a variant's 'axes' must be a non-empty dict of dotted axis "
+                                 f"parameters, got {ch!r}")
+            steps.append(("axis_params", dict(ch)))
+            params.update({f"axes.{k}": v for k, v in ch.items()})
+        if not entry:
+            return steps, params
+    spec, p = _gain_entry(entry)
+    return steps + [spec], {**params, **p}
+
+
 def make_variants(*, kv=None, kp=None, ti=None, gains=None) -> list[tuple[list, dict]]:
     """The variants of :func:`sweep`: a list of ``(steps, params)``.
 
@@ -353,8 +425,9 @@ def make_variants(*, kv=None, kp=None, ti=None, gains=None) -> list[tuple[list, 
     kv, kp, ti : float or iterable of float, optional
         Grid values (1/s, N m s/rad, s) for both axes; their cartesian product.
     gains : iterable, optional
-        Explicit entries (CascadeGains, dict of changes, per-axis dict; see :func:`sweep`),
-        each combined with every grid point.
+        Explicit entries (CascadeGains, dict of changes, per-axis dict; see :func:`sweep`;
+        a dict may also change ``"dt"`` and ``"axes"``, :data:`EXPERIMENT_KEYS`), each
+        combined with every grid point.
 
     Returns
     -------
@@ -374,16 +447,13 @@ def make_variants(*, kv=None, kp=None, ti=None, gains=None) -> list[tuple[list, 
             raise ValueError(f"{name} is an empty list")
     grid = [dict(zip([n for n, _ in grid_axes], combo, strict=True))
             for combo in itertools.product(*[v for _, v in grid_axes])] if grid_axes else []
-    entries = [_gain_entry(e) for e in _as_list(gains)] if gains is not None else []
+    entries = [_entry(e) for e in _as_list(gains)] if gains is not None else []
     if gains is not None and not entries:
         raise ValueError("gains is an empty list")
     out = []
-    for (spec, p_entry) in entries or [(None, {})]:
+    for (specs, p_entry) in entries or [([], {})]:
         for point in grid or [None]:
-            steps, params = [], {}
-            if spec is not None:
-                steps.append(spec)
-                params.update(p_entry)
+            steps, params = list(specs), dict(p_entry)
             if point is not None:
                 steps.append(("both", dict(point)))
                 params.update(point)
@@ -409,7 +479,11 @@ def apply_variant(experiment: Experiment, steps: list) -> Experiment:
     """
     exp = experiment
     for kind, spec in steps:
-        if kind == "both":
+        if kind == "dt":
+            exp = exp.with_dt(spec)
+        elif kind == "axis_params":
+            exp = exp.with_axes(**spec)
+        elif kind == "both":
             exp = (exp.with_gains(spec) if isinstance(spec, CascadeGains)
                    else exp.with_gains(None, **spec))
         else:
@@ -759,7 +833,9 @@ def sweep(
         (1/s; ``units.kv_from_m_min_mm`` converts the CNC unit), K_p (N m s/rad), T_i (s).
     gains : iterable, optional
         Explicit variants: CascadeGains (both axes), dicts of changes for both axes
-        (``{"kv": 30.0}``) or per axis (``{"y": {"kp": 2.5}}``). Combined with the grid.
+        (``{"kv": 30.0}``) or per axis (``{"y": {"kp": 2.5}}``); a dict may also change the
+        fixed step (``{"dt": 5e-5}``) or axis parameters (``{"axes": {"table.mu": 0.0}}``).
+        Combined with the grid.
     executor : concurrent.futures.Executor, optional
         Where the variants run, e.g. ``distributed.Client().get_executor()``; it is not shut
         down. Default: a process pool created and shut down here (module docstring).

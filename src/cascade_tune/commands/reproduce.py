@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import sys
+import textwrap
 
 from . import emit_json
+
+#: Column widths of the console table (characters); longer cells wrap.
+_WIDTHS = {"quantity": 34, "paper": 14, "ours": 30, "deviation": 18, "verdict": 14}
 
 
 def add_parser(p) -> None:
@@ -15,7 +19,36 @@ def add_parser(p) -> None:
                    help="smoke run: 1.5 s of section A, three K_v values, no extra variants")
     p.add_argument("--experiment", default="paper_2022",
                    help="experiment TOML (default: the shipped paper_2022)")
-    p.add_argument("--json", action="store_true", help="print the report table as JSON")
+    p.add_argument("--workers", type=_positive_int, default=None,
+                   help="worker processes of the co-simulation variants (default: one per "
+                        "CPU; 1 runs them in this process)")
+    p.add_argument("--json", action="store_true",
+                   help="print the report (rows, counts, not run, tables) as JSON")
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--workers must be an integer, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"--workers must be >= 1, got {n}")
+    return n
+
+
+def table_text(rows: list[dict]) -> str:
+    """The verdict table for the console, every cell wrapped (never cut)."""
+    cols = list(_WIDTHS)
+    lines = ["  ".join(f"{c:<{_WIDTHS[c]}}" for c in cols)]
+    lines.append("  ".join("-" * _WIDTHS[c] for c in cols))
+    for r in rows:
+        cells = [textwrap.wrap(str(r[c]), _WIDTHS[c]) or [""] for c in cols]
+        for i in range(max(len(c) for c in cells)):
+            lines.append("  ".join(f"{(c[i] if i < len(c) else ''):<{_WIDTHS[k]}}"
+                                   for c, k in zip(cells, cols, strict=True)).rstrip())
+    return "\n".join(lines)
 
 
 def run(args) -> int:
@@ -24,13 +57,17 @@ def run(args) -> int:
     def say(msg):
         print(msg, file=sys.stderr, flush=True)
 
-    rep = reproduce(args.out, quick=args.quick, experiment=args.experiment, progress=say)
+    rep = reproduce(args.out, quick=args.quick, experiment=args.experiment,
+                    workers=args.workers, progress=say)
     if args.json:
-        emit_json({"rows": rep.rows, "figures": rep.figures, "timing": rep.timing})
+        d = rep.as_dict()
+        emit_json({k: d[k] for k in ("rows", "counts", "not_run", "tables", "thresholds",
+                                     "figures", "timing")})
         return 0
-    w = max(len(r["quantity"]) for r in rep.rows)
-    for r in rep.rows:
-        print(f"{r['quantity']:<{w}}  paper {str(r['paper']):>14}  ours {str(r['ours'])[:60]:<60}"
-              f"  {r['deviation']:>10}  {r['verdict']}")
-    print(f"\nreport: {args.out}/report.md  (total {rep.timing.get('total', 0):.1f} s)")
+    print(table_text(rep.rows))
+    print("\n" + ", ".join(f"{v}: {n}" for v, n in rep.counts().items()))
+    if rep.not_run:
+        print("not run: " + "; ".join(rep.not_run))
+    print(f"report (with the reasons): {args.out}/report.md  "
+          f"(total {rep.timing.get('total', 0):.1f} s)")
     return 0

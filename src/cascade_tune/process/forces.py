@@ -59,6 +59,7 @@ __all__ = [
     "forces_xy",
     "load_torque",
     "kienzle_tooth_force",
+    "mean_cutting_force",
     "COEF_SIZE",
 ]
 
@@ -224,6 +225,54 @@ def kienzle_tooth_force(h_r, a_p, coef):
     if coef[6] != 0.0:
         fr = coef[2] * b * h ** coef[3] * sk
     return h, fc, fr
+
+
+def mean_cutting_force(coef, a_p: float, f_z: float, phi_engaged: float, teeth: int) -> float:
+    """Magnitude of the time-mean force on the cutter for the textbook chip h = f_z sin(phi).
+
+    Average milling force (Altintas, *Manufacturing Automation*, 2nd ed., Sect. 2.4.1): with the
+    immersion angle ``phi`` of a tooth (0 where the edge moves along the feed) and the chip
+    ``h = f_z sin(phi)`` of a circular tooth path, the tooth forces ``F_c`` (tangential) and
+    ``F_r`` (radial, ``"full"`` model) of :func:`kienzle_tooth_force` averaged over one
+    revolution give the mean force vector
+
+        F_mean = Z / (2 pi) | int_engagement (i F_c(phi) + F_r(phi)) e^{i phi} dphi |,
+
+    independent of where the engagement arc lies; in climb milling it ends at ``phi = pi``
+    (``h = 0`` at the exit), so the arc is ``[pi - phi_engaged, pi]``.
+
+    Parameters
+    ----------
+    coef : float64[8]
+        :meth:`Kienzle.coefficients`.
+    a_p : float
+        Axial depth of cut, m.
+    f_z : float
+        Feed per tooth, m.
+    phi_engaged : float
+        Engagement arc, rad (``arccos(1 - a_e / R)`` for a radial depth ``a_e`` at the wall).
+    teeth : int
+        Number of teeth Z.
+
+    Returns
+    -------
+    float
+        ``|F_mean|``, N.
+    """
+    from scipy.integrate import quad
+
+    if not (0.0 < phi_engaged <= math.pi):
+        raise ValueError(f"phi_engaged must be in (0, pi], got {phi_engaged}")
+
+    def comp(phi, part):
+        _, fc, fr = kienzle_tooth_force(f_z * math.sin(phi), a_p, coef)
+        z = (1j * fc + fr) * complex(math.cos(phi), math.sin(phi))
+        return z.real if part == 0 else z.imag
+
+    lo, hi = math.pi - phi_engaged, math.pi
+    re = quad(comp, lo, hi, args=(0,), limit=200)[0]
+    im = quad(comp, lo, hi, args=(1,), limit=200)[0]
+    return teeth / (2.0 * math.pi) * math.hypot(re, im)
 
 
 def forces_xy(F_c, F_r, theta, spin_dir):
