@@ -240,12 +240,14 @@ def plot_time_envelope(
             raise ValueError(f"signal {i}: t has shape {ti.shape}, signal {xi.shape}")
         name = labels[i] if labels is not None else f"signal {i + 1}"
         # signal and its envelope in distinct colours (pairs C0/C1, C2/C3, ...)
-        ax.plot(ti, xi, color=f"C{(2 * i) % 10}", lw=signal_lw, alpha=0.6, label=name)
+        # the thin signal drawn over its thick envelope, so that neither hides the other
+        ax.plot(ti, xi, color=f"C{(2 * i) % 10}", lw=signal_lw, alpha=0.9, label=name,
+                zorder=3)
         if ei is not None:
             if ei.shape != xi.shape:
                 raise ValueError(f"envelope {i} has shape {ei.shape}, its signal {xi.shape}")
-            ax.plot(ti, ei, color=f"C{(2 * i + 1) % 10}", lw=envelope_lw,
-                    label=f"{name}, envelope")
+            ax.plot(ti, ei, color=f"C{(2 * i + 1) % 10}", lw=envelope_lw, alpha=0.7,
+                    label=f"{name}, envelope", zorder=2)
     if isinstance(transitions, Mapping):
         marks = [(float(v), str(k)) for k, v in transitions.items()]
     else:

@@ -302,7 +302,8 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     _linear_row(rep, exp, r, seg, f_t)
 
     if figures:
-        rep.figures += _figures(outdir, exp, r, base, trends, f_res, f_t, main_ax, quick)
+        rep.figures += _figures(outdir, exp, r, base, windows, trends, f_res, f_t, main_ax,
+                                quick)
     rep.timing["total"] = time.perf_counter() - t_all
     _atomic_write(outdir / "report.md", rep.markdown())
     _atomic_write(outdir / "report.json", json.dumps(rep.as_dict(), indent=1, default=_num))
@@ -768,14 +769,14 @@ def _linear_row(rep, exp, r, seg, f_t) -> None:
 # =========================================================================== figures
 
 
-def _figures(outdir, exp, r, base, trends, f_res, f_t, main_ax, quick) -> list[str]:
+def _figures(outdir, exp, r, base, windows, trends, f_res, f_t, main_ax, quick) -> list[str]:
     from . import plots
 
     files = []
     fs = 1.0 / r.dt
     labels = list(exp.sections)
-    if len(labels) > 1 and not quick:
-        tB = exp.sections[labels[1]][0]
+    tB = exp.sections[labels[1]][0] if len(labels) > 1 else None
+    if windows:
         t0, t1, trans = tB - 0.5, tB + 0.5, {f"feed change {labels[0]}->{labels[1]}": tB}
     else:
         t0 = r.t[r.analysed][0]
@@ -786,7 +787,18 @@ def _figures(outdir, exp, r, base, trends, f_res, f_t, main_ax, quick) -> list[s
                            periods=1.0)
     fig = plots.plot_time_envelope(r.t[sl], acc[sl], env[sl],
                                    labels=[f"table acceleration {main_ax.upper()}"],
-                                   transitions=trans)
+                                   transitions=trans, signal_lw=0.6, envelope_lw=2.5,
+                                   title=f"Table acceleration and its peak envelope, axis "
+                                         f"{main_ax.upper()}")
+    if windows:  # the levels the A->B row compares
+        ax7 = fig.axes[0]
+        for j, (key, (a, b)) in enumerate((("before", (tB - 0.6, tB - 0.1)),
+                                           ("after", (tB + 0.1, tB + 0.6)))):
+            m = windows[key][f"{main_ax}.peaks.mean"]
+            ax7.plot([max(a, t0), min(b, t1)], [m, m], color="k", lw=2.0, zorder=4,
+                     label="mean envelope 0.1-0.6 s before / after" if j == 0 else None)
+        ax7.set_xlim(t0, t1)
+        ax7.legend(loc="upper right", fontsize="small")
     files.append(str(plots.save(fig, outdir / "fig7_time_envelope.png")))
     for ax in "xy":
         sp = base["spectra"].get(f"{ax}.peaks")
