@@ -59,7 +59,7 @@ def test_nlsys_steady_speed(pm):
 
 
 def test_torque_constant_rms_figure():
-    """DESIGN 4: psi_pm 0.224 V s, p = 4 gives k_T 1.344 N m/A_peak = 1.90 N m/A_rms."""
+    """docs/model.md §3: psi_pm 0.224 V s, p = 4 gives k_T 1.344 N m/A_peak = 1.90 N m/A_rms."""
     m = cst.load_machine("dnm500").axes["x"].motor
     assert m.k_T == pytest.approx(1.344)
     assert m.k_T * np.sqrt(2) == pytest.approx(1.90, abs=0.01)

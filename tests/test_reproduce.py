@@ -95,6 +95,13 @@ def test_identical_kv_variants_give_no_trend(sabotaged):
     assert all("rises" not in r["ours"] and "falls" not in r["ours"] for r in fig9)
 
 
+def test_report_cites_no_design_document(sabotaged):
+    out, _ = sabotaged
+    text = (out / "report.md").read_text()
+    assert "DESIGN" not in text and "shared/" not in text
+    assert "docs/model.md" in text
+
+
 def test_other_spindle_speed_moves_the_tooth_passing_row(tmp_path):
     """An experiment at 900 rpm: f_t = 75 Hz measured from the run, not the paper's."""
     ngc = (DATA / "gcode" / "paper_2022.ngc").read_text()

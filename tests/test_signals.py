@@ -282,7 +282,7 @@ def test_alias_lines_match_point_sampled_force(steps_per_tooth, order):
         assert all(np.min(np.abs(harm - p.frequency)) < 0.5 * df for p in lines)
     else:
         frac = steps_per_tooth % 1.0
-        f_first = ft * (1.0 - frac)  # DESIGN 6: f_t (1 - frac(steps per tooth))
+        f_first = ft * (1.0 - frac)  # docs/model.md §5.4: f_t (1 - frac(steps per tooth))
         assert np.min(np.abs(alias - f_first)) < 1e-9
         assert S.peak_near(f, a, f_first, df, rel_prominence=1e-3) is not None
         assert S.peak_near(f, a, ft * frac, df, rel_prominence=1e-3) is not None

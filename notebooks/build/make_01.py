@@ -14,7 +14,7 @@ md("""
 
 Ju, Gross & Hanenkamp (2022), Sect. 4, name four eigenfrequencies of the simulated mechanical
 elements: ball screw 425.9 Hz, "serially connected mechanical elements" 1154.2 Hz, axis X
-279.9 Hz, axis Y 199.1 Hz. DESIGN 3.4: they fit only as **single-element values**
+279.9 Hz, axis Y 199.1 Hz. docs/model.md §2.4: they fit only as **single-element values**
 $\\sqrt{k/J}/2\\pi$ — the shipped machine (`dnm500.toml`) is calibrated to reproduce them — and
 the **coupled modes** of the full torsional chain are different numbers. This notebook shows
 both, the mode shapes, and how the modes appear in the frequency response of the

@@ -16,7 +16,7 @@ Inside out, as a commissioning engineer would: the current loop by the **magnitu
 (Kessler 1955), the speed loop by the **symmetrical optimum** (Kessler 1958), the position gain
 by the **non-overshooting rule** $K_v \\le 1/(4 T_{eq})$ and the **mechanical limit**
 $K_v < 2 D \\omega_0$ (Weck & Brecher; Groß et al.). All loops are the python-control models of
-`cascade_tune.linear` (named signals, exact delays in the frequency domain). DESIGN 3.5: the
+`cascade_tune.linear` (named signals, exact delays in the frequency domain). docs/model.md §2.5: the
 paper's 19.4 Hz "motor resonance" is the resonance of the closed cascade — the peak of the
 compliance $F_L \\to x_{table}$ — and the shipped gains are the result of one call,
 `tune(machine.axes, resonance_hz=19.4)`.

@@ -12,7 +12,7 @@ md, code = nb.md, nb.code
 md("""
 # 04 — Milling co-simulation: the paper's experiment (Sect. 4, Figs. 7 and 8)
 
-The shipped experiment `paper_2022` (DESIGN 5) is the validation cut of Ju, Gross & Hanenkamp
+The shipped experiment `paper_2022` (docs/model.md §4) is the validation cut of Ju, Gross & Hanenkamp
 (2022): a 60 × 60 mm block of X2CrNiMo17-12-2 in a vice turned by 45°, a 5-insert Ø40 mm face
 mill at 796 rpm, climb milling, a_p = 2 mm, a_e = 8 mm, along a straight 45° path so that both
 feed axes move: section A (36.7 mm at 398 mm/min, f_z = 0.1 mm), B (4 mm at 199 mm/min) and
@@ -20,7 +20,7 @@ C (4 mm at 398 mm/min). `cst.cosimulate` couples the two cascade-controlled feed
 torsional chain, P-PI-PI cascade) with the milling process at the paper's fixed step of 0.1 ms:
 each step, the *table* positions are the tool centre point (TCP) relative to the workpiece, the
 process computes the chip of every insert against the workpiece as cut so far and the
-tangential Kienzle force (the paper's force model, DESIGN 3.6), and that force loads both axes.
+tangential Kienzle force (the paper's force model, docs/model.md §2.6), and that force loads both axes.
 
 This notebook shows
 
@@ -29,7 +29,7 @@ This notebook shows
    the cutting forces;
 3. the envelope spectra of section A for X and Y (Fig. 8 style) with the tooth-passing
    frequency, its harmonics, the 19.4 Hz cascade resonance and the predicted alias lines
-   marked, cross-checked by a second envelope method (DESIGN 6);
+   marked, cross-checked by a second envelope method (docs/model.md §5.4);
 4. what happens at 19.4 Hz (honestly: nothing, and why);
 5. the TCP deviation (following error and vibration, µm);
 6. the **linear prediction** of the table acceleration at the tooth-passing harmonics against
@@ -56,13 +56,13 @@ f_t = cst.tooth_passing_frequency(paper.SPINDLE_RPM, paper.TEETH)
 steps_per_tooth = 1.0 / (f_t * exp.dt)
 print(f"experiment {exp.name}: dt = {exp.dt * 1e3:.1f} ms, warm-up {exp.warmup} s")
 print(f"f_t = {paper.SPINDLE_RPM:.0f} rpm * {paper.TEETH} / 60 = {f_t:.2f} Hz "
-      f"(eq. 19 prints 63.3 Hz, DESIGN 3.3); {steps_per_tooth:.2f} steps per tooth")
+      f"(eq. 19 prints 63.3 Hz, docs/model.md §2.3); {steps_per_tooth:.2f} steps per tooth")
 for label, (t0, t1) in exp.sections.items():
     print(f"section {label}: t = {t0:.3f} .. {t1:.3f} s ({t1 - t0:.2f} s)")
 for name, ax in exp.axes.items():
     g = ax.gains
     print(f"axis {name.upper()}: Kv = {g.kv:.2f} 1/s, Kp = {g.kp:.3f} N m s/rad, "
-          f"Ti = {g.ti * 1e3:.2f} ms (tuned: closed-cascade resonance at 19.4 Hz, DESIGN 3.5)")
+          f"Ti = {g.ti * 1e3:.2f} ms (tuned: closed-cascade resonance at 19.4 Hz, docs/model.md §2.5)")
 """)
 
 md("""
@@ -244,7 +244,7 @@ its harmonics (grey dashed), the 19.4 Hz cascade resonance (red dashed) and the 
 point-sampled tooth force writes into spectra at a fixed step (grey dotted,
 `signals.alias_lines`, first fold: 150.754 steps per tooth fold the force's harmonics 151 and
 150 near fs = 10 kHz down to 151 f_t − fs = 16.3 Hz and fs − 150 f_t = 50.0 Hz, and the family
-±k·f_t around them, DESIGN 6). The second
+±k·f_t around them, docs/model.md §5.4). The second
 row shows the same spectra on a logarithmic scale, where the floor is visible.
 """)
 code("""
@@ -294,7 +294,7 @@ alias lines of the fixed-step force sampling: they are at the predicted frequenc
 move when the step changes (section 7). **There is no line at 19.4 Hz**: the envelope there is
 part of a broadband floor three orders of magnitude below the f_t line on X.
 
-## 6. Cross-check with a second envelope method (DESIGN 6)
+## 6. Cross-check with a second envelope method (docs/model.md §5.4)
 
 Peak picking is sensitive to the ringing of stiff modes, so every envelope statement is
 checked with the Hilbert envelope (magnitude of the analytic signal) of the acceleration
@@ -339,7 +339,7 @@ Both envelopes put their lines at k·f_t and neither has a line within 19.4 ± 1
 
 ## 7. Why there is no 19.4 Hz line in the steady cut
 
-The closed cascade resonates at 19.4 Hz (by construction of the tuning, DESIGN 3.5: the peak
+The closed cascade resonates at 19.4 Hz (by construction of the tuning, docs/model.md §2.5: the peak
 of the load-force → table compliance), but in the model **nothing excites it in a steady cut**
 (the reason text of the reproduction report, `reproduce._resonance_search`):
 

@@ -243,7 +243,7 @@ towards f_t), and the co-simulated table acceleration at f_t follows the linear 
 the *table acceleration* at f_t rises the same way, but the peak envelope at f_t does not
 follow it monotonically: on Y the weak carrier leaves the peak envelope with few knots and a
 spline that overshoots the signal (notebook 04, section 4), and a small change of the signal
-moves the knots and changes that envelope by tens of per cent. That is the fragility DESIGN 6
+moves the knots and changes that envelope by tens of per cent. That is the fragility docs/model.md §5.4
 warns about, not a physical trend. The Hilbert envelope of the 800–1500 Hz band is the same at
 every K_v (to 0.1 %): K_v shapes the compliance below ~100 Hz (figure above: the curves merge
 above 2 f_t), and the band holds only the force's harmonics 12–22 f_t, whose response K_v does

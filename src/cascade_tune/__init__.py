@@ -4,7 +4,7 @@ Implements, corrects and extends Ju, Gross & Hanenkamp (2022), *Production Engin
 "Cutting force and vibration prediction of milling processes regarding the nonlinear
 behavior of cascade controlled feed drives".
 
-The public API (DESIGN.md section 7) is re-exported here and imported lazily (PEP 562): the
+The public API (README, "Examples") is re-exported here and imported lazily (PEP 562): the
 co-simulation does not pay for python-control and matplotlib, which the linear models and
 plots need. :mod:`cascade_tune.plots` stays a submodule.
 """

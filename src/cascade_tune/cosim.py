@@ -10,7 +10,7 @@ At every step ``k`` (``t_k = k dt``):
    (through eqs. 15-17 inside the plant, :mod:`cascade_tune.plant`), and both axes advance
    by one step with their set-points (:func:`cascade_tune.drive.axis_step`).
 
-Material is removed in blocks shorter than one tooth pitch (DESIGN 6): a tooth's chip at
+Material is removed in blocks shorter than one tooth pitch (docs/model.md §5.2): a tooth's chip at
 step ``k`` is bounded by the surface the *previous* tooth left, which is removed at the
 latest one block later, so the result equals the per-step removal (tested). Blocks of steps
 run in one compiled loop; Python and shapely run once per block.

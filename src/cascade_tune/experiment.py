@@ -122,7 +122,7 @@ class Experiment:
 
     def with_dt(self, dt: float) -> Experiment:
         """A copy at another fixed step (set-points resampled; e.g. to tell a spectral line
-        of the physics from an alias of the point-sampled tooth force, DESIGN 6)."""
+        of the physics from an alias of the point-sampled tooth force, docs/model.md §5.4)."""
         process = dataclasses.replace(self.process, dt=float(dt))
         return dataclasses.replace(self, process=process,
                                    setpoints=process.setpoints(fixed=True))

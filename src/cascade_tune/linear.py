@@ -3,7 +3,7 @@
 Every model here is built from the same parameters and the same equations as the nonlinear
 drive: the motor + chain plant is :func:`cascade_tune.plant.linear_matrices` (the analytic
 Jacobian of the nonlinear plant), never retyped; the controller structure is the one of the
-discrete drive (:mod:`cascade_tune.drive`, DESIGN 1)::
+discrete drive (:mod:`cascade_tune.drive`, docs/model.md §1)::
 
     position P     omega* = (K_v (x* - x_meas) + k_ff v*) / r,
                    x_meas = r theta_motor ("motor") or r theta_table ("table")
@@ -446,7 +446,7 @@ class LinearAxis:
     def resonance(self, f_range=(1.0, 150.0), omega=None) -> Resonance:
         """The closed cascade's resonance: the peak of :attr:`compliance` in ``f_range`` Hz.
 
-        DESIGN 3.5: the paper's 19.4 Hz "motor resonance". Exact delays; the grid maximum is
+        docs/model.md §2.5: the paper's 19.4 Hz "motor resonance". Exact delays; the grid maximum is
         refined by a bounded scalar search on the exact response.
         """
         return _refined_peak(lambda w: self.frequency_response("compliance", w)[:, 0, 0],

@@ -18,7 +18,7 @@ stiffness ``k_ax`` the table becomes a fourth mass on the spring ``k_ax r^2``. T
 distributed inertia is lumped half/half onto its ends (the lowest consistent lumping).
 
 The paper's four eigenfrequencies are single-element values ``sqrt(k/J)/(2 pi)``
-(DESIGN 3.4; :func:`element_frequencies`); the coupled chain's modes differ
+(docs/model.md §2.4; :func:`element_frequencies`); the coupled chain's modes differ
 (:func:`modal_analysis`).
 """
 
@@ -233,7 +233,7 @@ def axis_chain(axis: Axis, rigid: bool = False) -> Chain:
 def element_frequencies(axis: Axis) -> dict[str, float]:
     """The paper's four eigenfrequencies as single-element values ``sqrt(k/J)/(2 pi)``, Hz.
 
-    DESIGN 3.4: the values 425.9 / 1154.2 / 279.9 / 199.1 Hz of the paper (Sect. 4) fit only as
+    docs/model.md §2.4: the values 425.9 / 1154.2 / 279.9 / 199.1 Hz (paper Sect. 4) fit only as
 
     * ``ball_screw``: the screw alone, ``sqrt(k_s/J_s)`` (= ``sqrt(G/rho)/L``);
     * ``rotor_on_coupling`` ("serially connected mechanical elements"): the motor rotor on the

@@ -10,9 +10,9 @@ Equations (amplitude-invariant dq, paper eqs. 6-9, 12)::
     u_q = R_s i_q + dPsi_q/dt + omega_e Psi_d          (7)
     Psi_d = L_d i_d + Psi_pm                          (8)
     Psi_q = L_q i_q                                   (9)
-    omega_e = p omega_m,  theta_e = p theta_m         (12; p = pole *pairs*, DESIGN 3.2)
+    omega_e = p omega_m,  theta_e = p theta_m         (12; p = pole *pairs*, docs/model.md §2.2)
 
-Torque, with the sign error of the paper's eq. 10 corrected (DESIGN 3.1; e.g. Krause,
+Torque, with the sign error of the paper's eq. 10 corrected (docs/model.md §2.1; e.g. Krause,
 *Analysis of Electric Machinery*, 3rd ed., eq. 15.5-13)::
 
     M_M = 3/2 p (Psi_d i_q - Psi_q i_d) = 3/2 p (Psi_pm i_q + (L_d - L_q) i_d i_q)

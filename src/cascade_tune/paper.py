@@ -2,12 +2,12 @@
 
 This is the single place the paper's numbers are typed; calibration targets, the report of
 ``cascade-tune reproduce`` and the tests read them from here. Corrections of the paper's
-errata are stated beside the published value (DESIGN 3).
+errata are stated beside the published value (docs/model.md §2).
 """
 
 from __future__ import annotations
 
-#: Single-element eigenfrequencies of Sect. 4, Hz (DESIGN 3.4 reading).
+#: Single-element eigenfrequencies of Sect. 4, Hz (docs/model.md §2.4 reading).
 ELEMENT_FREQUENCIES_HZ = {
     "ball_screw": 425.9,
     "rotor_on_coupling": 1154.2,  # "serially connected mechanical elements"
@@ -15,7 +15,7 @@ ELEMENT_FREQUENCIES_HZ = {
     "axis_y": 199.1,
 }
 
-#: "Motor resonance" seen in experiment and simulation (Sect. 4), Hz (DESIGN 3.5).
+#: "Motor resonance" seen in experiment and simulation (Sect. 4), Hz (docs/model.md §2.5).
 MOTOR_RESONANCE_HZ = 19.4
 
 #: Spindle speed (Table 1), rpm, and number of inserts.

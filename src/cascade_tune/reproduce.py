@@ -1,7 +1,7 @@
 """The reproduction of Ju, Gross & Hanenkamp (2022) from the shipped data.
 
 :func:`reproduce` computes, in order: the element frequencies the machine file is calibrated to
-and the coupled modes of the chain (Sect. 4), the tuned closed-loop resonance (DESIGN 3.5),
+and the coupled modes of the chain (Sect. 4), the tuned closed-loop resonance (docs/model.md §2.5),
 the co-simulation of the experiment, the envelope spectra of the table acceleration
 (Figs. 7-8), the variants that look for the cause of the 19.4 Hz line, the K_v sweep (Fig. 9)
 and four predictions of the model that have an analytic or linear counterpart (following
@@ -340,7 +340,7 @@ def _mechanics_rows(exp: Experiment, rep: Report) -> None:
         rep.add(Row(labels[key] + " (Hz)", f"{ref}", f"{ours:.2f}", _pct(d),
                     V.judge_input(ours, ref, rtol),
                     f"calibration target: the machine file is fitted to it "
-                    f"(mechanics.calibrate), single-element sqrt(k/J)/2pi (DESIGN 3.4); "
+                    f"(mechanics.calibrate), single-element sqrt(k/J)/2pi (docs/model.md §2.4); "
                     f"residual {_pct(d, 4)}", f"residual <= {_thr('calibration')}"))
     # prediction: the coupled chain's modes against the paper's values
     pairs = []
@@ -403,7 +403,7 @@ def _resonance_rows(exp: Experiment, rep: Report, quick: bool) -> dict:
                 ", ".join(f"{n.upper()} {v['f_hz']:.2f}" for n, v in res.items()),
                 f"{_pct(worst)} (worst)", verdict,
                 "tuning target: the shipped gains come from tune(axes, resonance_hz=19.4) "
-                "(DESIGN 3.5); not a mechanical mode of any plausible chain"
+                "(docs/model.md §2.5); not a mechanical mode of any plausible chain"
                 + (f"; UNSTABLE: {', '.join(unstable)}" if unstable else "") + rerun,
                 f"residual <= {_thr('tuning')}, all loops stable"))
     rep.details["closed_loop_resonance"] = res
@@ -438,7 +438,7 @@ def _tooth_rows(rep: Report, base: dict, f_t: float, teeth: int, ax: str) -> Non
                 f"{f_t:.2f} (run)", f"printed {_pct(V.relative_deviation(printed, evaluated))} "
                 f"vs eq. 19", V.judge_erratum(printed, evaluated, f_t, THRESHOLDS["erratum"]),
                 f"eq. 19 with the paper's n = {paper.SPINDLE_RPM:g} rpm, Z = {paper.TEETH}: "
-                f"{evaluated:.2f} Hz (corrected value; DESIGN 3.3); the run's f_t = "
+                f"{evaluated:.2f} Hz (corrected value; docs/model.md §2.3); the run's f_t = "
                 f"{f_t:.2f} Hz", f"printed vs evaluated > {_thr('erratum')} is an erratum"))
     for k, ref in zip((2, 3, 4), paper.HARMONICS_MEASURED_HZ, strict=True):
         fk, _ = _line(base, ax, "peaks", k * f_t)

@@ -9,7 +9,7 @@ amplitudes", Fig. 7) and the FFT amplitude spectra of those envelopes up to 500 
 This module provides
 
 * :func:`envelope` / :func:`envelope_knots` -- the paper's peak-spline envelope, and a Hilbert
-  envelope to cross-check it (DESIGN 6: peak picking is sensitive to ringing of stiff modes);
+  envelope to cross-check it (docs/model.md §5.4: peak picking is sensitive to ringing modes);
 * :func:`amplitude_spectrum` -- single-sided spectrum scaled so that a sinusoid of amplitude
   ``A`` shows a peak of height ``A`` (window coherent gain removed);
 * :func:`peaks` / :func:`peak_near` -- spectral peaks with between-bin frequency refinement and
@@ -495,7 +495,7 @@ def tooth_passing_frequency(n_rpm: float, teeth: int) -> float:
     """Tooth passing frequency ``f_t = n Z / 60``, Hz ([JGH22] eq. 19).
 
     The paper prints 796 rpm * 5 / 60 = 63.3 Hz; the correct value is 66.33 Hz, and the
-    measured peak (66.7 Hz) is +0.55 % from it (DESIGN 3.3).
+    measured peak (66.7 Hz) is +0.55 % from it (docs/model.md §2.3).
 
     Parameters
     ----------
@@ -553,7 +553,7 @@ def alias_lines(
     ``m = ceil(P)`` and ``m = floor(P)`` fold to ``f_t (1 - frac(P))`` and ``f_t frac(P)``
     (16.6 Hz and 49.7 Hz for ``P = 150.75``), and the family continues at
     ``f_t (i + 1 - frac(P))``, ``f_t (i + frac(P))`` and, for ``j = 2, 3, ...``, at the same
-    expressions in ``frac(j P)`` (DESIGN 6). Aliases that coincide with a harmonic ``i f_t``
+    expressions in ``frac(j P)`` (docs/model.md §5.4). Aliases coinciding with a harmonic ``i f_t``
     (always, if ``P`` is an integer) are not returned: they are indistinguishable from
     physics and only alter its amplitude.
 
@@ -777,7 +777,7 @@ def envelope(
     last few carrier periods are distorted; a tapered spectrum (Hann) of the envelope
     suppresses that.
 
-    Use both: DESIGN 6 requires an envelope trend to be cross-checked with a second method,
+    Use both: docs/model.md §5.4 requires an envelope trend to be cross-checked by a second method,
     because peak picking is sensitive to ringing of stiff modes.
 
     Notes
@@ -988,7 +988,7 @@ def vibration_amplitude(
 
 
 #: Band of the Hilbert-envelope cross-check of table accelerations, Hz: above the low
-#: tooth-passing harmonics, around the coupled modes' forced response (DESIGN 6).
+#: tooth-passing harmonics, around the coupled modes' forced response (docs/model.md §5.4).
 HILBERT_BAND = (800.0, 1500.0)
 #: Lower bound of the search for the carrier of the peak envelope, Hz.
 CARRIER_FMIN_HZ = 300.0

@@ -212,8 +212,9 @@ def summarize(
     ``{ax}.{m}.a@{f}Hz``, ``{ax}.{m}.f@{f}Hz``
         For both envelope methods ``m`` (``peaks``: spline through one local maximum per
         carrier period, the paper's envelope; ``hilbert``: Hilbert envelope of the ``band``
-        band-pass, DESIGN 6 cross-check) and every line ``f`` of ``lines_hz``: the amplitude
-        of the envelope spectrum of the interval (m/s²) and the frequency of the line found
+        band-pass, docs/model.md §5.4 cross-check) and every line ``f`` of ``lines_hz``:
+        the amplitude of the envelope spectrum of the interval (m/s²) and the frequency
+        of the line found
         within ``tol_hz`` of ``f`` (:func:`cascade_tune.peak_near`, frequency and amplitude
         refined between bins); if no line is there, ``f@`` is None and ``a@`` the spectrum's
         value at ``f`` (a floor, not a line amplitude).

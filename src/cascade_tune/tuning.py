@@ -17,7 +17,7 @@ Textbook rules (each function names its source):
   height, Ms) with :mod:`scipy.optimize` on the exact-delay frequency responses of
   :class:`~cascade_tune.linear.CascadeEvaluator`: :func:`tune`.
 
-The resonance of the closed cascade (DESIGN 3.5)
+The resonance of the closed cascade (docs/model.md §2.5)
 ------------------------------------------------
 The paper's 19.4 Hz "motor resonance" is no mechanical mode of the axis; in the model it is
 the peak of the compliance ``F_L -> x_t`` of the closed cascade (the controller's resonance,

@@ -13,7 +13,7 @@ def add_parser(p) -> None:
 
 
 def modes_report(machine, axis=None) -> dict:
-    """Element frequencies (DESIGN 3.4) and free / motor-clamped coupled modes per axis, Hz."""
+    """Element frequencies (docs/model.md §2.4), free / motor-clamped coupled modes per axis, Hz."""
     from ..mechanics import axis_chain, element_frequencies, modal_analysis
 
     out = {"machine": machine.name, "source": machine.source, "axes": {}}

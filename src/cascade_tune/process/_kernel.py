@@ -3,7 +3,7 @@
 Everything here takes plain numbers and float64/int64 arrays only, so it can be called from
 another ``@njit`` function (the co-simulation loop). Nothing allocates.
 
-Chip thickness (DESIGN §3.8, paper Sect. 3.2): for tooth ``j`` at step ``k`` the ray from the
+Chip thickness (docs/model.md §2.8, paper Sect. 3.2): for tooth ``j`` at step ``k`` the ray from the
 tool centre point ``T`` to the edge tip ``E = T + r_j (cos theta_j, sin theta_j)`` is
 intersected with the workpiece boundary as left after the last material removal. If ``E`` is
 inside the material, the chip thickness in the tool plane is the distance from ``E`` back to
@@ -296,7 +296,7 @@ def _cross(ox, oy, ax, ay, bx, by):
 def convex_hull(px, py):
     """Convex hull (Andrew's monotone chain, 1979) of the points; (k, 2) CCW, not closed.
 
-    Collinear points are dropped. Used for the sweep polygons (DESIGN §3.7).
+    Collinear points are dropped. Used for the sweep polygons (docs/model.md §2.7).
     """
     n = px.size
     # stable lexicographic sort by (x, y): sort by y first, then stable by x

@@ -10,7 +10,7 @@ with the uncut chip thickness ``h`` and chip width ``b``. ``k_c1.1`` is ``k_c`` 
 ``h = b = 1 mm``; the six correction factors are for rake angle, cutting speed, chip upsetting,
 tool wear, cutting material and cooling lubricant (paper Table 2 for X2CrNiMo17-12-2).
 
-Force models (DESIGN §3.6)
+Force models (docs/model.md §2.6)
 --------------------------
 ``"paper"``
     Tangential (cutting) force ``F_c`` only, as the paper applies it.
@@ -22,7 +22,7 @@ Force models (DESIGN §3.6)
     axial part ``F_cN * cos(kappa)`` is not used by the 2-D model.
 
 Chip geometry: ``b = a_p / sin(kappa)`` and ``h = h_r * sin(kappa)``, with ``h_r`` the chip
-thickness measured in the tool plane along the ray TCP -> edge tip (DESIGN §3.8). The corner
+thickness measured in the tool plane along the ray TCP -> edge tip (docs/model.md §2.8). The corner
 radius of the insert does not change the chip cross-section ``A = h * b`` (paper eq. 18).
 
 Minimum chip thickness: ``k_c`` is singular for ``h -> 0`` (``h^-m_c``) although ``F_c ~

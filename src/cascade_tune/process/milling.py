@@ -3,13 +3,13 @@
 Two implementations of the same physics:
 
 **Fast path** (:class:`MillingProcess` + the compiled kernel
-:func:`~cascade_tune.process._kernel.process_step`, default; DESIGN §6). Chip thickness by a
-compiled ray cast against the boundary edges in a local *window* around the tool; material
+:func:`~cascade_tune.process._kernel.process_step`, default; docs/model.md §5.2). Chip thickness by
+a compiled ray cast against the boundary edges in a local *window* around the tool; material
 removed once per *block* of steps (one valid sweep polygon per tooth and block, the convex
 hull of the TCP positions and edge tips of the block), after which the window is refreshed.
 The block must be shorter than one tooth pitch (:meth:`MillingProcess.max_block_steps`):
 then the surface a ray meets was always cut by an earlier tooth in an earlier block, and the
-chip thickness equals the per-step reference (DESIGN §6: about 150 steps at 796 rpm, Z = 5,
+chip thickness equals the per-step reference (docs/model.md §5.2: about 150 steps at 796 rpm, Z = 5,
 dt = 0.1 ms; 500 gave wrong chips). The material is kept as a *near* polygon (inside a disc
 around the tool, where removal happens) and retired *far* pieces, so that the cost per step
 does not grow with the vertex count of the whole part.
@@ -19,7 +19,7 @@ per-step algorithm in shapely -- intersection of the segment TCP -> edge tip wit
 boundary, and ``difference`` of the per-step sweep polygons every step. Slow (~0.3 ms per
 step), kept readable for the tests.
 
-Sweep polygons (DESIGN §3.7): the paper's 4-point polygon (TCP_prev, edge_prev, edge_cur,
+Sweep polygons (docs/model.md §2.7): the paper's 4-point polygon (TCP_prev, edge_prev, edge_cur,
 TCP_cur) crosses itself whenever the TCP advance has a component against the edge rotation
 (about half the teeth), which GEOS rejects. Both paths use the convex hull of those points
 (and, in the fast path, of all the block's points of the tooth). The hull adds only points
@@ -106,7 +106,7 @@ def _edges_of(geom) -> np.ndarray:
 def sweep_polygon(tcp_x, tcp_y, tip_x, tip_y) -> Polygon:
     """Valid polygon swept by a tooth: convex hull of its TCP positions and edge tips.
 
-    DESIGN §3.7: replaces the paper's self-intersecting 4-point polygon. With two
+    docs/model.md §2.7: replaces the paper's self-intersecting 4-point polygon. With two
     consecutive steps this is the per-step polygon of the reference path; with a block of
     steps (angle span < pi) the fan of the fast path.
     """
@@ -589,7 +589,7 @@ def simulate_process(
     a_p : float, optional
         Axial depth of cut, m (default ``workpiece.a_p``).
     force_model : {"paper", "full"}
-        Tangential force only (the paper, DESIGN §3.6) or with the radial normal force.
+        Tangential force only (the paper, docs/model.md §2.6) or with the radial normal force.
     method : {"fast", "reference"}
         Compiled window/batch path, or the literal per-step shapely path.
     block_steps : int, optional
@@ -673,7 +673,7 @@ def simulate_process(
 
 
 def reference_chip_thickness(polygon, tcp: Sequence[float], tips: np.ndarray) -> np.ndarray:
-    """Chip thickness in the tool plane per tooth by shapely (DESIGN §3.8), m.
+    """Chip thickness in the tool plane per tooth by shapely (docs/model.md §2.8), m.
 
     For each edge tip ``E`` inside ``polygon``: the distance from ``E`` to the nearest
     intersection of the segment TCP -> E with the polygon boundary (the segment length if
