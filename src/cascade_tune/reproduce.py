@@ -574,6 +574,8 @@ def _kv_rows(rep, exp, by_name, kv, f_res, f_t):
                 f0 = f_res[ax] if k is None else k * f_t
                 fl, a = _line(s, ax, "peaks", f0)
                 row[f"{ax.upper()} {ln} (m/s^2)"] = "no line" if fl is None else a
+        for ax in exp.axes:
+            row[f"{ax.upper()} carrier (Hz)"] = s[f"{ax}.carrier_hz"]
         kv_rows.append(row)
     base, half = by_name["baseline"], by_name.get("dt/2")
     from .tuning import kv_study
@@ -716,7 +718,7 @@ def _transition_row(rep, windows) -> None:
     """Fig. 7: the envelope falls at the A -> B feed change (half the chip)."""
     if not windows:
         return
-    parts, texts = [], []
+    parts, texts, ours = [], [], []
     for ax in "xy":
         rel = {m: windows["after"][f"{ax}.{m}.mean"] / windows["before"][f"{ax}.{m}.mean"] - 1
                for m in _METHODS}
@@ -724,12 +726,13 @@ def _transition_row(rep, windows) -> None:
         vals = [windows["before"][f"{ax}.peaks.mean"], windows["after"][f"{ax}.peaks.mean"]]
         v = V.judge_trend(vals, paper.FIG7_AB_TREND, noise)
         parts.append(v)
+        ours.append(f"{ax.upper()} {_pct(rel['peaks'], 1)}")
         texts.append(f"{ax.upper()}: peak envelope {vals[0]:.3g} -> {vals[1]:.3g} m/s^2 "
                      f"({_pct(rel['peaks'], 1)}), Hilbert {_pct(rel['hilbert'], 1)}, noise "
                      f"(peaks vs Hilbert) {noise * 100:.1f} %")
     rep.add(Row(f"envelope change at {windows['change']} (Fig. 7)",
                 f"{paper.FIG7_AB_TREND} (\"downward inclination\")",
-                "; ".join(t.split(" (")[0] for t in texts), "-", V.combine(parts),
+                ", ".join(ours), "-", V.combine(parts),
                 "mean envelope 0.1-0.6 s before vs after the change: " + "; ".join(texts),
                 "|change| > peaks-vs-Hilbert difference, per axis"))
 
