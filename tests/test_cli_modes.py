@@ -9,6 +9,8 @@ from pathlib import Path
 import pytest
 
 from cascade_tune import paper
+from cascade_tune.mechanics import axis_chain, modal_analysis
+from cascade_tune.params import load_machine
 
 
 def _exe():
@@ -24,14 +26,23 @@ def test_modes_json():
         found.update(ax["elements"])
         assert ax["modes_free_hz"][0] == 0.0
         assert len(ax["modes_clamped_hz"]) == len(ax["modes_free_hz"]) - 1
+        # converged model: refining the screw once more moves the modes < rtol
+        n, rtol = ax["screw_segments"], ax["convergence"]["rtol"]
+        assert n > 1 and ax["convergence"]["change"] < rtol and f"{n} lumped-mass" in ax["model"]
+        assert len(ax["reduced"]["modes_free_hz"]) == len(ax["modes_free_hz"])
     for key, ref in paper.ELEMENT_FREQUENCIES_HZ.items():
         assert found[key] == pytest.approx(ref, rel=1e-3), key
+    x = rep["axes"]["x"]
+    ch = axis_chain(load_machine("dnm500").axes["x"], segments=2 * x["screw_segments"])
+    finer = modal_analysis(ch).frequencies_hz[1:3]
+    assert finer == pytest.approx(x["modes_free_hz"][1:], rel=1e-3)
 
 
 def test_modes_table_and_help():
     r = subprocess.run([_exe(), "modes", "--axis", "y"], capture_output=True, text=True,
                        check=True)
     assert "axis_y" in r.stdout and "199.10" in r.stdout
+    assert "lumped-mass torsional elements" in r.stdout and "simulated chain" in r.stdout
     r = subprocess.run([_exe(), "--help"], capture_output=True, text=True, check=True)
     for cmd in ("modes", "tune", "bode", "simulate", "sweep", "reproduce"):
         assert cmd in r.stdout

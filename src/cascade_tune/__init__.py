@@ -33,7 +33,7 @@ __version__ = "0.1.0"
 #: public name -> submodule that defines it (imported on first use)
 _LAZY = {
     **dict.fromkeys(["Chain", "Modes", "axis_chain", "calibrate", "element_frequencies",
-                     "modal_analysis"], "mechanics"),
+                     "modal_analysis", "converged_modes", "shaft_segments"], "mechanics"),
     "pmsm_nlsys": "motor",
     **dict.fromkeys(["drive_model", "simulate_axis"], "drive"),
     **dict.fromkeys(["SimResult", "SimulationDiverged", "load_result"], "results"),

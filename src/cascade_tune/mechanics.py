@@ -14,12 +14,32 @@ An :class:`~cascade_tune.params.Axis` maps to the chain (see :func:`axis_chain`)
                                                                          (J_s/2 + m r^2)
 
 with the table mass reflected through the lead, ``m r^2``, ``r = P/(2 pi)``. With an axial
-stiffness ``k_ax`` the table becomes a fourth mass on the spring ``k_ax r^2``. The screw's
-distributed inertia is lumped half/half onto its ends (the lowest consistent lumping).
+stiffness ``k_ax`` the table becomes a fourth mass on the spring ``k_ax r^2``.
+
+The screw is a continuous shaft. :func:`shaft_segments` discretises it into ``n`` torsional
+finite elements (stiffness ``n k_s``) with a *lumped* (diagonal) mass matrix, ``J_s/n`` per
+element split half/half onto its nodes (Cook et al., *Concepts and Applications of Finite
+Element Analysis*, 4th ed., sect. 11.3). Lumped rather than consistent because (a) the chain
+keeps a diagonal inertia matrix, so the nonlinear plant (:mod:`cascade_tune.plant`) runs
+unchanged on any ``n``, and (b) ``n = 1`` is exactly the reduced chain above, so the
+reduction error is measured inside one family of models. The lumped mass converges from
+below with error ``O(1/n^2)`` (free-free uniform shaft, mode ``j`` of ``n`` elements:
+``f_h / f = sin(x) / x``, ``x = j pi / (2 n)``, i.e. ``1 - f_h/f ~ x^2 / 6``; a consistent
+mass converges from above at the same rate). :func:`converged_modes` doubles ``n`` until the
+reported modes change by less than a stated tolerance. ``screw.segments`` (TOML) sets ``n`` of
+the simulated chain (default 1, the reduced chain; its error is
+``ConvergedModes.reduction_error``). The explicit friction treatment of the drive
+(:mod:`cascade_tune.drive`) acts on the small inertia of the screw's drive-end node, so a
+finely segmented chain needs a smaller ``dt`` (the drive says so).
+
+Axial path (optional, ``table.axial_stiffness``): screw tension/compression, nut and support
+bearings are springs in series, ``1/k_ax = 1/k_screw + 1/k_nut + 1/k_bearing`` with
+``k_screw = E A / l`` for the free screw length ``l`` to the fixed bearing (Weck & Brecher,
+*Werkzeugmaschinen 2*; ball-screw catalogues give ``k_nut``, ``k_bearing``). It often sets the
+lowest axis mode (the table on ``k_ax``, ``sqrt(k_ax/m)/(2 pi)``).
 
 The paper's four eigenfrequencies are single-element values ``sqrt(k/J)/(2 pi)``
-(DESIGN 3.4; :func:`element_frequencies`); the coupled chain's modes differ
-(:func:`modal_analysis`).
+(:func:`element_frequencies`); the coupled chain's modes differ (:func:`modal_analysis`).
 """
 
 from __future__ import annotations
@@ -43,6 +63,10 @@ __all__ = [
     "calibrate",
     "Calibration",
     "damping_from_ratio",
+    "shaft_segments",
+    "ConvergedModes",
+    "converged_modes",
+    "converge_segments",
 ]
 
 
@@ -202,7 +226,34 @@ def damping_from_ratio(zeta: float, k: float, J_a: float, J_b: float) -> float:
     return 2.0 * zeta * math.sqrt(k * J_red)
 
 
-def axis_chain(axis: Axis, rigid: bool = False) -> Chain:
+def shaft_segments(k: float, J: float, n: int) -> tuple[list[float], list[float]]:
+    """Lumped-mass finite elements of a uniform torsional shaft (module docstring).
+
+    Parameters
+    ----------
+    k : float
+        Torsional stiffness of the whole shaft ``G I_p / L``, N m/rad.
+    J : float
+        Inertia of the whole shaft ``rho I_p L``, kg m^2.
+    n : int
+        Number of elements (>= 1).
+
+    Returns
+    -------
+    J_nodes : list of float
+        ``n + 1`` nodal inertias: ``J/(2n)`` at the ends, ``J/n`` inside.
+    k_elements : list of float
+        ``n`` element stiffnesses ``n k`` (element length ``L/n``).
+    """
+    n = int(n)
+    if n < 1:
+        raise ValueError(f"a shaft needs at least one segment, got {n}")
+    J_nodes = [J / n] * (n + 1)
+    J_nodes[0] = J_nodes[-1] = J / (2 * n)
+    return J_nodes, [n * k] * n
+
+
+def axis_chain(axis: Axis, rigid: bool = False, segments: int | None = None) -> Chain:
     """The torsional chain of a feed axis (module docstring), referred to the screw angle.
 
     Parameters
@@ -210,24 +261,151 @@ def axis_chain(axis: Axis, rigid: bool = False) -> Chain:
     axis : Axis
     rigid : bool
         ``True``: one inertia ``J_total`` (rigid-body variant).
+    segments : int, optional
+        Torsional elements of the screw (:func:`shaft_segments`); default
+        ``axis.screw.segments`` (1: the reduced chain of the module docstring).
+
+    Notes
+    -----
+    Damping: the coupling (and axial) element gets ``2 zeta sqrt(k J_red)``
+    (:func:`damping_from_ratio`). The screw's damping is stiffness proportional
+    (Kelvin-Voigt material damping, ``d/k = const``): ``d`` of the one-element screw, times
+    ``n`` per element, so every ``n`` models the same material.
     """
     if rigid:
         return Chain(J=[axis.J_total], k=[], names=("axis",))
     m, c, s, t = axis.motor, axis.coupling, axis.screw, axis.table
-    J = [m.J + c.J / 2, c.J / 2 + s.J / 2]
-    k = [c.k, s.k]
-    zeta = [c.zeta, s.zeta]
-    names = ["motor", "screw", "table"]
+    n = s.segments if segments is None else int(segments)
+    J_s, k_s = shaft_segments(s.k, s.J, n)
+    J = [m.J + c.J / 2, c.J / 2 + J_s[0], *J_s[1:]]
+    k = [c.k, *k_s]
+    names = ["motor", "screw", *(f"screw_{i}" for i in range(1, n))]
+    J_nut_end = s.J / 2 + (axis.J_table if t.axial_stiffness is None else 0.0)
+    d_screw = n * damping_from_ratio(s.zeta, s.k, c.J / 2 + s.J / 2, J_nut_end)
+    d = [damping_from_ratio(c.zeta, c.k, J[0], c.J / 2 + s.J / 2)] + [d_screw] * n
     if t.axial_stiffness is None:
-        J.append(s.J / 2 + axis.J_table)
+        J[-1] += axis.J_table
+        names.append("table")
     else:
-        J += [s.J / 2, axis.J_table]
+        J.append(axis.J_table)
         k.append(t.axial_stiffness * axis.r**2)
-        zeta.append(t.axial_zeta)
-        names = ["motor", "screw", "nut", "table"]
-    d = [damping_from_ratio(z, ki, J[i], J[i + 1])
-         for i, (z, ki) in enumerate(zip(zeta, k, strict=True))]
+        d.append(damping_from_ratio(t.axial_zeta, k[-1], s.J / 2, axis.J_table))
+        names += ["nut", "table"]
     return Chain(J=J, k=k, d=d, names=tuple(names))
+
+
+def converge_segments(modes_of, n_modes: int, rtol: float = 1e-3, n_max: int = 4096):
+    """Smallest ``n = 2^j`` whose first ``n_modes`` frequencies changed by < ``rtol`` from ``n/2``.
+
+    Parameters
+    ----------
+    modes_of : callable
+        ``n -> ndarray`` of ascending frequencies (Hz) of the ``n``-element model; only the
+        first ``n_modes`` are compared (models with fewer are refined further).
+    n_modes : int
+        Number of frequencies that must converge.
+    rtol : float
+        Tolerance on ``max |f_n / f_{n/2} - 1|``. With the ``O(1/n^2)`` convergence of the
+        element the remaining error of ``f_n`` is about a third of that change.
+    n_max : int
+        Refinement limit.
+
+    Returns
+    -------
+    n : int
+    f : ndarray
+        The first ``n_modes`` frequencies of the ``n``-element model.
+    change : float
+        ``max |f_n / f_{n/2} - 1|`` (the figure compared against ``rtol``).
+
+    Raises
+    ------
+    RuntimeError
+        Not converged at ``n_max`` elements.
+    """
+    n, prev = 1, None
+    while n <= n_max:
+        f = np.asarray(modes_of(n), float)[:n_modes]
+        if prev is not None and len(f) == n_modes and len(prev) == n_modes:
+            change = float(np.max(np.abs(f / prev - 1.0)))
+            if change < rtol:
+                return n, f, change
+        prev, n = f, 2 * n
+    raise RuntimeError(f"modes not converged to rtol={rtol:g} with {n_max} segments")
+
+
+@dataclass(frozen=True)
+class ConvergedModes:
+    """Result of :func:`converged_modes` (frequencies ascending, Hz).
+
+    Attributes
+    ----------
+    segments : int
+        Screw elements of the converged model.
+    free_hz, clamped_hz : ndarray
+        Free-free modes (first the rigid-body 0) and motor-clamped modes of that model.
+    change : float
+        Largest relative change of these modes from ``segments / 2`` elements.
+    rtol : float
+        Convergence tolerance the change was held to.
+    reduced_segments : int
+        Screw elements of the axis' own (simulated) chain, ``axis.screw.segments``.
+    reduced_free_hz, reduced_clamped_hz : ndarray
+        The same modes of the simulated chain.
+    """
+
+    segments: int
+    free_hz: np.ndarray
+    clamped_hz: np.ndarray
+    change: float
+    rtol: float
+    reduced_segments: int
+    reduced_free_hz: np.ndarray
+    reduced_clamped_hz: np.ndarray
+
+    @property
+    def reduction_error(self) -> dict[str, np.ndarray]:
+        """``f_reduced / f_converged - 1`` of the elastic modes, per boundary condition."""
+        return {"free": self.reduced_free_hz[1:] / self.free_hz[1:] - 1.0,
+                "clamped": self.reduced_clamped_hz / self.clamped_hz - 1.0}
+
+
+def converged_modes(axis: Axis, n_modes: int | None = None, rtol: float = 1e-3) -> ConvergedModes:
+    """Coupled modes of an axis with the screw refined until they converge.
+
+    Parameters
+    ----------
+    axis : Axis
+    n_modes : int, optional
+        Elastic modes per boundary condition that must converge; default the number of the
+        axis' own chain (2, or 3 with an axial stiffness), so both compare one to one.
+    rtol : float
+        Tolerance of :func:`converge_segments` (default 0.1 %).
+
+    Returns
+    -------
+    ConvergedModes
+    """
+    reduced = axis_chain(axis)
+    n_modes = reduced.n - 1 if n_modes is None else int(n_modes)
+
+    def modes_of(n):
+        ch = axis_chain(axis, segments=n)
+        free = modal_analysis(ch).frequencies_hz[1:]
+        clamped = modal_analysis(ch, clamped="motor").frequencies_hz
+        m = min(len(free), len(clamped), n_modes)
+        return np.concatenate([free[:m], clamped[:m]]) if m == n_modes else free[:0]
+
+    n, _, change = converge_segments(modes_of, 2 * n_modes, rtol)
+    ch = axis_chain(axis, segments=n)
+    return ConvergedModes(
+        segments=n,
+        free_hz=modal_analysis(ch).frequencies_hz[: n_modes + 1],
+        clamped_hz=modal_analysis(ch, clamped="motor").frequencies_hz[:n_modes],
+        change=change, rtol=rtol, reduced_segments=axis.screw.segments,
+        reduced_free_hz=modal_analysis(reduced).frequencies_hz[: n_modes + 1],
+        reduced_clamped_hz=modal_analysis(reduced, clamped="motor").frequencies_hz[:n_modes],
+    )
 
 
 def element_frequencies(axis: Axis) -> dict[str, float]:

@@ -114,6 +114,11 @@ class BallScrew(_Validated):
     preload_torque: float = field(unit="N m", ge=0, default=0.0, doc="nut preload torque M_P")
     bearing_torque: float = field(unit="N m", ge=0, default=0.0, doc="bearing/seal torque M_F")
     zeta: float = field(unit="-", ge=0, lt=1, default=0.0, doc="damping ratio of the element")
+    segments: int = field(
+        unit="-", ge=1, le=256, default=1,
+        doc="torsional segments of the screw in the simulated chain (1: the reduced chain, "
+            "half the screw inertia at each end; cascade-tune modes reports the converged count)",
+    )
 
     @property
     def I_p(self) -> float:
