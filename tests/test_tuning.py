@@ -149,6 +149,57 @@ def test_numeric_targets(machine):
     assert a.margins["position"].crossover_hz == pytest.approx(8.0, rel=2e-3)
 
 
+# ---------------------------------------------------------------- resonance with a damping
+
+
+def _pair_from_damp(sys, f_range=(1.0, 150.0)):
+    """Least damped complex pair in f_range, by control.damp of the closed cascade."""
+    wn, zeta, p = ct.damp(sys, doprint=False)
+    f = wn / (2 * math.pi)
+    sel = (np.imag(p) > 0) & (f >= f_range[0]) & (f <= f_range[1])
+    assert sel.any()
+    i = np.nonzero(sel)[0][np.argmin(zeta[sel])]
+    return f[i], zeta[i]
+
+
+def test_lightly_damped_resonance_is_tunable(machine):
+    """"A lightly damped resonance at 19.4 Hz": compliance peak at 19.4 Hz and the resonant
+    pole pair at zeta = 0.1, both within rtol = 1e-3 (the tune default), common K_v."""
+    g = tune(machine.axes, resonance_hz=19.4, damping=0.1, min_phase_margin_deg=10.0)
+    assert g["x"].kv == g["y"].kv
+    for name, ax in machine.axes.items():
+        lin = linear_model(ax, g[name])
+        f_pair, zeta = _pair_from_damp(lin.cascade)
+        assert zeta == pytest.approx(0.1, rel=1e-3), name
+        assert lin.resonance().frequency_hz == pytest.approx(19.4, rel=1e-3), name
+        # a lightly damped pair peaks near its natural frequency, f_peak ~ f_n sqrt(1-2 zeta^2)
+        assert f_pair == pytest.approx(19.4, rel=0.02)
+        # the shipped (symmetrical-optimum) design is well damped: a different hypothesis
+        _, zeta_shipped = _pair_from_damp(linear_model(ax).cascade)
+        assert zeta_shipped > 0.3
+        a = assess(ax, g[name], min_phase_margin_deg=10.0).as_dict()
+        assert a["stable"] and a["resonant_pair"]["zeta"] == pytest.approx(zeta, rel=1e-6)
+        assert all(m["phase_margin_deg"] >= 10.0 for m in a["margins"].values())
+
+
+def test_pole_pair_frequency_and_damping(machine):
+    ax = machine.axes["x"]
+    g = tune(ax, pole_hz=19.4, damping=0.1, min_phase_margin_deg=10.0)
+    f_pair, zeta = _pair_from_damp(linear_model(ax, g).cascade)
+    assert f_pair == pytest.approx(19.4, rel=1e-3)
+    assert zeta == pytest.approx(0.1, rel=1e-3)
+
+
+def test_unreachable_damping_target_is_a_clear_error(machine):
+    ax = machine.axes["x"]
+    with pytest.raises(TuningError, match=r"not reached: .*pole_hz = [\d.]+, target 140"):
+        tune(ax, pole_hz=140.0, damping=0.05, min_phase_margin_deg=0.0, min_gain_margin=1.0)
+    with pytest.raises(TuningError, match=r"damping must lie in \(0, 1\)"):
+        tune(ax, resonance_hz=19.4, damping=1.5)
+    with pytest.raises(TuningError, match="outside the search band"):
+        tune(ax, pole_hz=400.0, damping=0.1)
+
+
 # ---------------------------------------------------------------- impossible requests
 
 

@@ -42,6 +42,19 @@ def test_tune_unreachable_target_is_a_clear_error(capsys):
     assert "error" in err and ("not reach" in err or "unstable" in err or "K_v" in err)
 
 
+def test_tune_damping_target(capsys):
+    assert main(["tune", "dnm500", "--axis", "x", "--damping", "0.1",
+                 "--min-phase-margin", "10", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert "resonance_hz=19.4, damping=0.1" in rep["tune_call"]
+    x = rep["axes"]["x"]
+    assert x["resonant_pair"]["zeta"] == pytest.approx(0.1, rel=1e-3)
+    assert x["resonance_hz"] == pytest.approx(19.4, rel=1e-3)
+    assert x["stable"] and x["margins"]["speed"]["phase_margin_deg"] >= 10
+    assert main(["tune", "dnm500", "--damping", "2"]) == 1
+    assert "damping must lie in (0, 1)" in capsys.readouterr().err
+
+
 def test_tune_unknown_axis(capsys):
     assert main(["tune", "dnm500", "--axis", "z"]) == 2
     assert "no such axis" in capsys.readouterr().err

@@ -14,7 +14,8 @@ Textbook rules (each function names its source):
   Brecher, *Werkzeugmaschinen 3: Mechatronische Systeme, Vorschubantriebe,
   Prozessdiagnose*, Springer 2006, ch. 4): :func:`kv_aperiodic`, :func:`kv_mechanical_limit`;
 * numeric tuning to targets (phase margins, crossovers, compliance peak frequency and
-  height, Ms) with :mod:`scipy.optimize` on the exact-delay frequency responses of
+  height, frequency and damping of the resonant closed-loop pole pair, Ms) with
+  :mod:`scipy.optimize` on the exact-delay frequency responses (and Padé-delay poles) of
   :class:`~cascade_tune.linear.CascadeEvaluator`: :func:`tune`.
 
 The resonance of the closed cascade (DESIGN 3.5)
@@ -27,6 +28,17 @@ loop by the magnitude optimum, each speed loop by the symmetrical optimum of its
 ``T_sigma`` (>= the physical small time constant) solved so that the compliance peak sits at
 the target, and one common K_v for the interpolating axes (equal K_v is the condition for
 contour accuracy of interpolated paths; Weck & Brecher) from the K_v rules.
+
+That design makes a *well-damped* peak (a pole pair near 25 Hz with ``zeta ~ 0.49``). The
+hypothesis "a lightly damped resonance at 19.4 Hz" is the request
+``tune(axes, resonance_hz=19.4, damping=0.1, min_phase_margin_deg=..., ...)``: the speed PI
+and K_v are then solved numerically so that the compliance peak is at 19.4 Hz *and* the
+resonant pole pair (:func:`resonant_pair`: the least damped complex closed-cascade pair with
+its natural frequency in ``f_range``) has ``zeta = 0.1``; ``pole_hz`` targets the pair's
+natural frequency instead of (or besides) the peak. The margins of the result are reported by
+:func:`assess` and checked against the stated floors (a lightly damped pair has small margins:
+for a second-order loop ``PM ~ 100 zeta`` deg, Ogata, *Modern Control Engineering*, 5th ed.,
+sect. 7-6).
 """
 
 from __future__ import annotations
@@ -64,6 +76,7 @@ __all__ = [
     "speed_small_time_constant",
     "speed_loop_design",
     "mechanical_mode",
+    "resonant_pair",
     "kv_study",
     "tune",
     "Assessment",
@@ -206,6 +219,29 @@ def speed_loop_design(axis: Axis, a: float = 2.0,
     return symmetrical_optimum(1.0 / axis.J_total, Ts, a)
 
 
+def resonant_pair(poles, f_range=(1.0, 150.0)) -> tuple[float, float]:
+    """The resonant closed-loop pole pair: ``(f_n Hz, zeta)``, ``(nan, nan)`` if there is none.
+
+    The least damped complex pole pair (``Im p > 0``) whose natural frequency
+    ``f_n = |p| / (2 pi)`` lies in ``f_range`` (the band of the compliance peak; the
+    mechanical modes lie above it); ``zeta = -Re p / |p|`` (Ogata, *Modern Control
+    Engineering*, sect. 5-3). It is the pair that makes the compliance peak of the cascade.
+
+    Parameters
+    ----------
+    poles : array_like or system with ``.poles()``
+        Closed-cascade poles (e.g. ``LinearAxis.cascade``).
+    f_range : (float, float)
+        Band of natural frequencies, Hz.
+    """
+    p, f, z = pole_damping(poles)
+    sel = (p.imag > 0) & (f >= f_range[0]) & (f <= f_range[1])
+    if not sel.any():
+        return math.nan, math.nan
+    i = np.nonzero(sel)[0][np.argmin(z[sel])]
+    return float(f[i]), float(z[i])
+
+
 def mechanical_mode(lin: LinearAxis, zeta_max: float = 0.3) -> tuple[float, float]:
     """Lowest lightly damped pole pair of the closed speed loop: ``(omega_0 rad/s, D)``.
 
@@ -254,6 +290,8 @@ class Assessment:
     dominant: list
     mechanical_mode_hz: float
     mechanical_mode_damping: float
+    resonant_pair_hz: float = math.nan
+    resonant_pair_damping: float = math.nan
 
     @property
     def stable(self) -> bool:
@@ -273,6 +311,8 @@ class Assessment:
             "dominant_poles": [{"f_hz": f, "zeta": z} for _, f, z in self.dominant],
             "mechanical_mode": {"f_hz": self.mechanical_mode_hz,
                                 "zeta": self.mechanical_mode_damping},
+            "resonant_pair": _finite_dict({"f_hz": self.resonant_pair_hz,
+                                           "zeta": self.resonant_pair_damping}),
         }
 
 
@@ -303,10 +343,12 @@ def assess(axis: Axis, gains: CascadeGains | None = None, *, f_range=(1.0, 150.0
         if stab.get(k, True) and m.gain_margin < min_gain_margin:
             reasons.append(f"{k} loop gain margin {m.gain_margin:.2f} < {min_gain_margin}")
     w0, D = mechanical_mode(lin)
+    f_pair, z_pair = resonant_pair(lin.cascade, f_range)
     return Assessment(gains=gains, margins=mg, resonance_hz=res.frequency_hz,
                       compliance_peak=res.peak, stability=stab, reasons=reasons,
                       dominant=dominant_poles(lin.cascade, 3) if stab["position"] else [],
-                      mechanical_mode_hz=w0 / (2 * math.pi), mechanical_mode_damping=D)
+                      mechanical_mode_hz=w0 / (2 * math.pi), mechanical_mode_damping=D,
+                      resonant_pair_hz=f_pair, resonant_pair_damping=z_pair)
 
 
 # --------------------------------------------------------------------------------------------
@@ -318,6 +360,8 @@ def assess(axis: Axis, gains: CascadeGains | None = None, *, f_range=(1.0, 150.0
 TARGETS = {
     "resonance_hz": ("log", "frequency of the compliance peak F_L -> x_t, Hz"),
     "compliance_peak": ("log", "height of the compliance peak, m/N"),
+    "damping": ("log", "damping ratio zeta of the resonant closed-loop pole pair"),
+    "pole_hz": ("log", "natural frequency of the resonant closed-loop pole pair, Hz"),
     "speed_phase_margin_deg": ("deg", "phase margin of the speed loop"),
     "speed_crossover_hz": ("log", "gain crossover of the speed loop, Hz"),
     "speed_ms": ("log", "peak sensitivity of the speed loop"),
@@ -386,7 +430,9 @@ class _Axis:
             out[f"{loop}_crossover_hz"] = m.crossover_hz
             out[f"{loop}_ms"] = m.ms
         out["resonance_hz"], out["compliance_peak"] = self.peak(kv, kp, ti)
-        out["max_real_pole"] = float(self.ev.poles(kv, kp, ti).real.max())
+        p = self.ev.poles(kv, kp, ti)
+        out["max_real_pole"] = float(p.real.max())
+        out["pole_hz"], out["damping"] = resonant_pair(p, self.f_range)
         return out
 
 
@@ -441,7 +487,10 @@ def tune(axis: Axis | Mapping[str, Axis], *, a: float = 2.0, kv: float | str = "
         compliance peak is at the target, K_v by the rule (fixed point over the axes).
         Other targets: least squares (``scipy.optimize.least_squares``) over ``log K_p``,
         ``log T_i`` per axis (and ``log K_v`` unless fixed), started from the rule design
-        (without ``resonance_hz``: the speed crossover a decade below the lowest elastic mode).
+        at ``resonance_hz`` (or ``pole_hz``; without either: the speed crossover a decade
+        below the lowest elastic mode). ``damping`` and ``pole_hz`` refer to the resonant
+        closed-loop pole pair (:func:`resonant_pair`, natural frequency in ``f_range``),
+        e.g. ``resonance_hz=19.4, damping=0.1`` for a lightly damped resonance at 19.4 Hz.
 
     Returns
     -------
@@ -458,6 +507,11 @@ def tune(axis: Axis | Mapping[str, Axis], *, a: float = 2.0, kv: float | str = "
     The shipped gains of ``dnm500.toml``::
 
         tune(load_machine("dnm500").axes, resonance_hz=19.4)
+
+    The hypothesis of a lightly damped 19.4 Hz resonance (its margins by :func:`assess`)::
+
+        tune(load_machine("dnm500").axes, resonance_hz=19.4, damping=0.1,
+             min_phase_margin_deg=10.0)
     """
     single = isinstance(axis, Axis)
     axes = {axis.name: axis} if single else dict(axis)
@@ -475,6 +529,8 @@ def tune(axis: Axis | Mapping[str, Axis], *, a: float = 2.0, kv: float | str = "
             raise TuningError(f"target {k} must lie in (0, 90) deg, got {v}")
         if k.endswith("_ms") and not v >= 1:
             raise TuningError(f"target {k} must be >= 1 (Ms = max |S| >= 1), got {v}")
+        if k == "damping" and not 0 < v < 1:
+            raise TuningError(f"target damping must lie in (0, 1) (a complex pole pair), got {v}")
     if not a > 1:
         raise TuningError(f"symmetrical optimum needs a > 1, got a = {a}")
     if isinstance(kv, str):
@@ -487,18 +543,24 @@ def tune(axis: Axis | Mapping[str, Axis], *, a: float = 2.0, kv: float | str = "
     lo, hi = f_range
     if not 0 < lo < hi:
         raise TuningError(f"f_range must be 0 < low < high, got {f_range}")
-    if "resonance_hz" in targets and not lo < targets["resonance_hz"] < hi:
-        raise TuningError(f"target resonance_hz={targets['resonance_hz']} outside the search "
-                          f"band f_range={f_range}")
+    for k in ("resonance_hz", "pole_hz"):
+        if k in targets and not lo < targets[k] < hi:
+            raise TuningError(f"target {k}={targets[k]} outside the search band "
+                              f"f_range={f_range}")
     st = {n: _Axis(ax, *_current(ax, current), f_range) for n, ax in axes.items()}
     numeric = bool(set(targets) - {"resonance_hz"})
-    T_start = None
-    if numeric and "resonance_hz" not in targets:
-        # start clear of the mechanics: speed crossover a decade below the lowest elastic mode
-        T_start = {n: max(s.T_sigma_phys, 10.0 / (a * s.omega_elastic))
-                   for n, s in st.items()}
-    design = _rule_design(st, a, kv, kv_mechanical_factor, targets.get("resonance_hz"),
-                          T_start)
+    # start of the numeric design: the rule design at the requested frequency, if any
+    f_start = targets.get("resonance_hz", targets.get("pole_hz"))
+    # start clear of the mechanics: speed crossover a decade below the lowest elastic mode
+    T_clear = {n: max(s.T_sigma_phys, 10.0 / (a * s.omega_elastic)) for n, s in st.items()}
+    T_start = T_clear if numeric and f_start is None else None
+    try:
+        design = _rule_design(st, a, kv, kv_mechanical_factor, f_start, T_start)
+    except TuningError:
+        if "resonance_hz" in targets:
+            raise
+        # pole_hz was only the start of the numeric design: start clear of the mechanics
+        design = _rule_design(st, a, kv, kv_mechanical_factor, None, T_clear)
     if numeric:
         design = _numeric_design(st, design, kv, targets, rtol)
     gains = {n: CascadeGains(kv=design["kv"], kp=design["speed"][n][0],

@@ -2,7 +2,10 @@
 
 By default the gains of the machine file are assessed; ``--retune`` runs the documented tune
 call instead (:func:`cascade_tune.tuning.tune`; all axes of the machine together, since the
-interpolating axes share K_v) and reports its gains.
+interpolating axes share K_v) and reports its gains. ``--damping Z`` (and/or ``--pole-hz F``)
+retunes for a resonance with a stated damping: the compliance peak at ``--resonance-hz`` (or
+the resonant pole pair at ``--pole-hz``) with the pair's damping ratio ``Z``; the margins of
+that result are reported and held to ``--min-phase-margin`` / ``--min-gain-margin``.
 
 JSON (``--json``)::
 
@@ -14,11 +17,12 @@ JSON (``--json``)::
                                  "phase_crossover_hz", "ms"}},
                     "resonance_hz", "compliance_peak_m_per_N", "stable",
                     "stability": {"current", "speed", "position"}, "reasons": [...],
-                    "dominant_poles": [{"f_hz", "zeta"}], "mechanical_mode": {"f_hz", "zeta"}},
+                    "dominant_poles": [{"f_hz", "zeta"}], "mechanical_mode": {"f_hz", "zeta"},
+                    "resonant_pair": {"f_hz", "zeta"}},
               "y": ...}}
 
 All SI; ``null`` where a margin is infinite (no crossover). ``stable`` is false, with the
-reasons, when a loop is unstable or a margin is below the floor (PM 20 deg, GM 1.5).
+reasons, when a loop is unstable or a margin is below the floor (default PM 20 deg, GM 1.5).
 """
 
 from __future__ import annotations
@@ -33,26 +37,49 @@ def add_parser(p) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--retune", action="store_true",
                    help="run tune(axes, resonance_hz=..., a=...) instead of reading the gains")
-    p.add_argument("--resonance-hz", type=float, default=19.4,
-                   help="with --retune: compliance-peak target, Hz (default 19.4, the paper's)")
+    p.add_argument("--resonance-hz", type=float, default=None,
+                   help="with --retune: compliance-peak target, Hz (default 19.4, the paper's; "
+                        "none with --pole-hz)")
+    p.add_argument("--damping", type=float, default=None,
+                   help="retune for this damping ratio of the resonant closed-loop pole pair "
+                        "(e.g. 0.1: a lightly damped resonance; implies --retune)")
+    p.add_argument("--pole-hz", type=float, default=None,
+                   help="retune for this natural frequency of the resonant pole pair, Hz "
+                        "(implies --retune)")
+    p.add_argument("--min-phase-margin", type=float, default=20.0,
+                   help="phase-margin floor of speed and position loop, deg (default 20)")
+    p.add_argument("--min-gain-margin", type=float, default=1.5,
+                   help="gain-margin floor of speed and position loop (default 1.5)")
     p.add_argument("-a", type=float, default=2.0,
                    help="with --retune: symmetrical-optimum parameter a (default 2)")
 
 
-def tune_report(machine, axis=None, retune=False, resonance_hz=19.4, a=2.0) -> dict:
+def tune_report(machine, axis=None, retune=False, resonance_hz=None, a=2.0, damping=None,
+                pole_hz=None, min_phase_margin_deg=20.0, min_gain_margin=1.5) -> dict:
     """The report printed by the command (module docstring for the keys)."""
     from ..tuning import assess, tune
 
     axes = select_axes(machine, axis)
     call = None
     gains = {n: ax.gains for n, ax in axes.items()}
-    if retune:
-        call = f"tune(load_machine({machine.source!r}).axes, resonance_hz={resonance_hz!r}"
-        call += ")" if a == 2.0 else f", a={a!r})"
-        gains = tune(machine.axes, resonance_hz=resonance_hz, a=a)
+    if retune or damping is not None or pole_hz is not None:
+        targets = {"resonance_hz": 19.4 if resonance_hz is None and pole_hz is None
+                   else resonance_hz, "pole_hz": pole_hz, "damping": damping}
+        targets = {k: v for k, v in targets.items() if v is not None}
+        kw = dict(targets)
+        if a != 2.0:
+            kw["a"] = a
+        floors = {"min_phase_margin_deg": min_phase_margin_deg,
+                  "min_gain_margin": min_gain_margin}
+        if floors != {"min_phase_margin_deg": 20.0, "min_gain_margin": 1.5}:
+            kw.update(floors)
+        call = (f"tune(load_machine({machine.source!r}).axes, "
+                + ", ".join(f"{k}={v!r}" for k, v in kw.items()) + ")")
+        gains = tune(machine.axes, **kw)
     out = {"machine": machine.name, "source": machine.source, "tune_call": call, "axes": {}}
     for n, ax in axes.items():
-        out["axes"][n] = assess(ax, gains[n]).as_dict()
+        out["axes"][n] = assess(ax, gains[n], min_phase_margin_deg=min_phase_margin_deg,
+                                min_gain_margin=min_gain_margin).as_dict()
     out["stable"] = all(v["stable"] for v in out["axes"].values())
     return out
 
@@ -67,7 +94,9 @@ def run(args) -> int:
 
     try:
         rep = tune_report(load_machine(args.machine), args.axis, args.retune,
-                          args.resonance_hz, args.a)
+                          args.resonance_hz, args.a, damping=args.damping, pole_hz=args.pole_hz,
+                          min_phase_margin_deg=args.min_phase_margin,
+                          min_gain_margin=args.min_gain_margin)
     except TuningError as e:
         import sys
 
@@ -94,6 +123,10 @@ def run(args) -> int:
                   f"{_fmt(m['ms'], '5.2f')}   {a['stability'][loop]}")
         print(f"  resonance (compliance peak F_L -> x_t): {a['resonance_hz']:.3f} Hz, "
               f"{a['compliance_peak_m_per_N'] * 1e6:.4g} um/N")
+        rp = a["resonant_pair"]
+        if rp["f_hz"] is not None:
+            print(f"  resonant closed-loop pole pair: f_n = {rp['f_hz']:.3f} Hz, "
+                  f"zeta = {rp['zeta']:.4f}")
         mm = a["mechanical_mode"]
         print(f"  lowest lightly damped mode of the closed speed loop: {mm['f_hz']:.1f} Hz, "
               f"D = {mm['zeta']:.3f}")
