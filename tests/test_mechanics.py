@@ -55,7 +55,7 @@ def test_shipped_element_frequencies_within_0p1_percent():
 
 
 def test_coupled_modes_differ_from_element_values():
-    """DESIGN 3.4: the coupled chain's modes are not the element values."""
+    """The coupled chain's modes are not the element values (README, "Eigenfrequencies")."""
     ax = cst.load_machine("dnm500").axes["x"]
     free = modal_analysis(axis_chain(ax)).frequencies_hz
     assert free[0] == 0.0

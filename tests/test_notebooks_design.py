@@ -17,7 +17,7 @@ def test_notebook_executes(name, monkeypatch):
         assert "== TOML: True" in text and "== TOML: False" not in text
         assert "resonance 19.4" in text
     else:
-        assert "free-free modes" in text
+        assert "free-free modes" in text and "converged, screw as" in text
 
 
 def test_notebook_builders_match_committed(tmp_path):

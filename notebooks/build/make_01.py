@@ -28,7 +28,7 @@ import numpy as np
 import matplotlib.pyplot as plt
 import cascade_tune as cst
 from cascade_tune import paper
-from cascade_tune.mechanics import axis_chain, element_frequencies, modal_analysis
+from cascade_tune.mechanics import axis_chain, converged_modes, element_frequencies, modal_analysis
 from cascade_tune.plant import axis_plant, linear_matrices
 from cascade_tune.linear import ss_frequency_response, default_omega
 
@@ -54,6 +54,10 @@ $m r^2$, $r = P/2\\pi$). *Free-free*: the motor is free (torque-controlled, or a
 far slower than the mode), the first mode is the rigid-body mode at 0 Hz. *Motor clamped*:
 a speed loop that holds the motor stiffly at that frequency. The element values lie between
 and beside these; none of the paper's four numbers is a coupled mode.
+
+The simulated chain lumps the screw half/half onto its ends. Modelled as a continuous shaft
+(`converged_modes`: lumped-mass torsional elements, doubled until the modes change < 0.1 %)
+the modes lie elsewhere; the printed error is that of the simulated (reduced) chain.
 """)
 code("""
 rows = []
@@ -66,6 +70,14 @@ for name, ax in machine.axes.items():
     print(f"   element values   : " + ", ".join(f"{k} {v:.1f}" for k, v in el.items()) + " Hz")
     print(f"   free-free modes  : " + ", ".join(f"{f:.1f}" for f in free) + " Hz")
     print(f"   motor clamped    : " + ", ".join(f"{f:.1f}" for f in clamped) + " Hz")
+    cm = converged_modes(ax)
+    print(f"   converged, screw as {cm.segments} elements: free "
+          + ", ".join(f"{f:.1f}" for f in cm.free_hz) + " Hz, motor clamped "
+          + ", ".join(f"{f:.1f}" for f in cm.clamped_hz) + " Hz")
+    err = cm.reduction_error
+    print("   error of the simulated chain: free "
+          + ", ".join(f"{e * 100:+.1f} %" for e in err["free"]) + ", clamped "
+          + ", ".join(f"{e * 100:+.1f} %" for e in err["clamped"]))
     print(f"   rigid J_total    : {ax.J_total * 1e3:.3f} 10^-3 kg m^2 "
           f"(table reflected {ax.J_table * 1e3:.3f})")
 """)

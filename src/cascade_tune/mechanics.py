@@ -411,7 +411,8 @@ def converged_modes(axis: Axis, n_modes: int | None = None, rtol: float = 1e-3) 
 def element_frequencies(axis: Axis) -> dict[str, float]:
     """The paper's four eigenfrequencies as single-element values ``sqrt(k/J)/(2 pi)``, Hz.
 
-    DESIGN 3.4: the values 425.9 / 1154.2 / 279.9 / 199.1 Hz of the paper (Sect. 4) fit only as
+    The values 425.9 / 1154.2 / 279.9 / 199.1 Hz of the paper (Sect. 4) fit only as (README,
+    "Eigenfrequencies"):
 
     * ``ball_screw``: the screw alone, ``sqrt(k_s/J_s)`` (= ``sqrt(G/rho)/L``);
     * ``rotor_on_coupling`` ("serially connected mechanical elements"): the motor rotor on the

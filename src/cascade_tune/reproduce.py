@@ -26,7 +26,7 @@ from . import paper, signals
 from .cosim import CosimResult, cosimulate
 from .experiment import Experiment, load_experiment
 from .linear import linear_model
-from .mechanics import axis_chain, element_frequencies, modal_analysis
+from .mechanics import converged_modes, element_frequencies
 from .signals import HILBERT_BAND, carrier_frequency
 from .tuning import kv_study
 
@@ -137,12 +137,15 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     found = {}
     for name, ax in exp.axes.items():
         found.update(element_frequencies(ax))
-        ch = axis_chain(ax)
-        modes[name] = {"free_hz": modal_analysis(ch).frequencies_hz[1:].round(1).tolist(),
-                       "motor_clamped_hz": modal_analysis(ch, clamped="motor")
-                       .frequencies_hz.round(1).tolist()}
+        cm = converged_modes(ax)
+        modes[name] = {"free_hz": cm.free_hz[1:].round(1).tolist(),
+                       "motor_clamped_hz": cm.clamped_hz.round(1).tolist(),
+                       "screw_segments": cm.segments,
+                       "simulated_chain_free_hz": cm.reduced_free_hz[1:].round(1).tolist(),
+                       "simulated_chain_motor_clamped_hz": cm.reduced_clamped_hz.round(1).tolist()}
     coupled = "; ".join(f"{n.upper()}: free {m['free_hz']}, motor held {m['motor_clamped_hz']}"
                         for n, m in modes.items())
+    n_seg = max(m["screw_segments"] for m in modes.values())
     labels = {"ball_screw": "eigenfrequency ball screw",
               "rotor_on_coupling": "eigenfrequency serially connected elements",
               "axis_x": "eigenfrequency axis X", "axis_y": "eigenfrequency axis Y"}
@@ -151,8 +154,9 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
         ok = abs(ours / ref - 1) <= 1e-3
         rep.add(labels[key] + " (Hz)", ref, f"{ours:.2f}", _dev(ours, ref),
                 "reproduced" if ok else "not reproduced",
-                "single-element sqrt(k/J) of the calibrated chain (DESIGN 3.4); the coupled "
-                f"modes differ: {coupled} Hz")
+                "single-element sqrt(k/J) of the calibrated chain (README, Eigenfrequencies); "
+                f"the coupled modes (screw as {n_seg} torsional elements, converged) differ: "
+                f"{coupled} Hz")
     rep.details["coupled_modes_hz"] = modes
 
     # ---- 2. tuned cascade ------------------------------------------------------------
