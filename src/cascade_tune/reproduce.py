@@ -321,15 +321,18 @@ def _n(sl: slice) -> int:
 def _mechanics_rows(exp: Experiment, rep: Report) -> None:
     """The four element frequencies (input: the machine is calibrated to them) and the
     coupled modes of the chain (a prediction)."""
-    from .mechanics import axis_chain, element_frequencies, modal_analysis
+    from .mechanics import converged_modes, element_frequencies
 
     found, modes = {}, {}
     for name, ax in exp.axes.items():
         found.update(element_frequencies(ax))
-        ch = axis_chain(ax)
-        modes[name] = {"free_hz": modal_analysis(ch).frequencies_hz[1:].tolist(),
-                       "motor_clamped_hz": modal_analysis(ch, clamped="motor")
-                       .frequencies_hz.tolist()}
+        cm = converged_modes(ax)
+        modes[name] = {"free_hz": cm.free_hz[1:].tolist(),
+                       "motor_clamped_hz": cm.clamped_hz.tolist(),
+                       "screw_segments": cm.segments,
+                       "simulated_chain_free_hz": cm.reduced_free_hz[1:].tolist(),
+                       "simulated_chain_motor_clamped_hz": cm.reduced_clamped_hz.tolist()}
+    n_seg = max(m["screw_segments"] for m in modes.values())
     labels = {"ball_screw": "eigenfrequency ball screw",
               "rotor_on_coupling": "eigenfrequency serially connected elements",
               "axis_x": "eigenfrequency axis X", "axis_y": "eigenfrequency axis Y"}
@@ -359,10 +362,14 @@ def _mechanics_rows(exp: Experiment, rep: Report) -> None:
                 ", ".join(f"{f:.1f}" for _, _, f, _ in parts),
                 ", ".join(_pct(V.relative_deviation(f, ref), 1) for _, ref, f, _ in parts),
                 V.combine(v for *_, v in parts),
-                "prediction of the calibrated chain: " + "; ".join(
+                f"prediction of the calibrated chain, screw as {n_seg} torsional elements "
+                f"(converged modes): " + "; ".join(
                     f"{lab} {f:.1f} Hz vs {ref} ({v})" for lab, ref, f, v in parts)
                 + ". In a chain each spring is loaded by more than one inertia, so the "
-                  "modes differ from the single-element values",
+                  "modes differ from the single-element values; the simulated reduced chain: "
+                + "; ".join(f"{n.upper()} free {np.round(m['simulated_chain_free_hz'], 1)}, "
+                            f"motor held {np.round(m['simulated_chain_motor_clamped_hz'], 1)}"
+                            for n, m in modes.items()) + " Hz",
                 f"|deviation| <= {_thr('frequency')} each"))
     rep.details["coupled_modes_hz"] = modes
 
