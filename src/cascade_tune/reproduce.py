@@ -175,8 +175,9 @@ class Report:
         for t in self.tables:
             out += t.markdown()
         out += ["## Timing", ""] + [f"- {k}: {v:.2f} s" for k, v in self.timing.items()]
-        if self.figures:
-            out += ["", "## Figures", ""] + [f"- `{f}`" for f in self.figures]
+        if self.figures:  # next to report.md
+            out += ["", "## Figures", ""]
+            out += [f"![{Path(f).stem}]({Path(f).name})\n" for f in self.figures]
         for k, v in self.details.items():
             out += ["", f"## {k}", "", "```", json.dumps(v, indent=1, default=_num), "```"]
         return "\n".join(out) + "\n"
@@ -192,6 +193,10 @@ def _num(o):
 
 def _pct(x: float | None, digits: int = 2) -> str:
     return "-" if x is None else f"{x * 100:+.{digits}f} %"
+
+
+def _hz(values) -> str:
+    return " / ".join(f"{v:.1f}" for v in values)
 
 
 def _thr(key: str) -> str:
@@ -352,7 +357,7 @@ def _mechanics_rows(exp: Experiment, rep: Report) -> None:
         if ref_axis is not None:
             pairs.append((f"axis {name.upper()}: lowest mode, motor held", ref_axis,
                           min(modes[name]["motor_clamped_hz"])))
-        pairs.append((f"axis {name.upper()}: highest free mode (rotor on coupling)",
+        pairs.append((f"axis {name.upper()}: second free mode (rotor on coupling)",
                       paper.ELEMENT_FREQUENCIES_HZ["rotor_on_coupling"],
                       max(modes[name]["free_hz"])))
     rtol = THRESHOLDS["frequency"]
@@ -367,8 +372,8 @@ def _mechanics_rows(exp: Experiment, rep: Report) -> None:
                     f"{lab} {f:.1f} Hz vs {ref} ({v})" for lab, ref, f, v in parts)
                 + ". In a chain each spring is loaded by more than one inertia, so the "
                   "modes differ from the single-element values; the simulated reduced chain: "
-                + "; ".join(f"{n.upper()} free {np.round(m['simulated_chain_free_hz'], 1)}, "
-                            f"motor held {np.round(m['simulated_chain_motor_clamped_hz'], 1)}"
+                + "; ".join(f"{n.upper()} free {_hz(m['simulated_chain_free_hz'])}, "
+                            f"motor held {_hz(m['simulated_chain_motor_clamped_hz'])}"
                             for n, m in modes.items()) + " Hz",
                 f"|deviation| <= {_thr('frequency')} each"))
     rep.details["coupled_modes_hz"] = modes
