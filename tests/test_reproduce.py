@@ -124,3 +124,14 @@ def test_other_spindle_speed_moves_the_tooth_passing_row(tmp_path):
     assert len(kv.rows) == 2
     force = next(r for r in rep.rows if r["quantity"].startswith("mean cutting force"))
     assert force["paper"] == "no paper value" and "0.0884 mm" in force["reason"]
+
+
+def test_console_table_wraps_cells_instead_of_cutting(sabotaged):
+    from cascade_tune.commands.reproduce import table_text
+
+    _, rep = sabotaged
+    text = " ".join(table_text(rep.rows).split())
+    for r in rep.rows:
+        for c in ("quantity", "ours", "deviation", "verdict"):
+            for word in str(r[c]).split():
+                assert word in text, (c, word)

@@ -106,7 +106,7 @@ def _cell(v) -> str:
         return "-"
     if isinstance(v, float):
         return f"{v:.4g}"
-    return str(v).replace("|", "/").replace("\n", " ")
+    return str(v).replace("|", "\\|").replace("\n", " ")
 
 
 @dataclass(frozen=True)
@@ -820,7 +820,8 @@ def _figures(outdir, exp, r, base, windows, trends, f_res, f_t, main_ax, quick) 
         if sp is None:
             continue
         fig = plots.plot_envelope_spectrum(
-            sp["f"], sp["a"], label=f"peak envelope, axis {ax.upper()}, {base['section']}",
+            sp["f"], sp["a"],
+            label=f"peak envelope, axis {ax.upper()}, section {base['section']}",
             f_t=f_t, f_res=f_res[ax],
             title=f"Envelope spectrum of the table acceleration, axis {ax.upper()}")
         files.append(str(plots.save(fig, outdir / f"fig8_envelope_spectrum_{ax}.png")))

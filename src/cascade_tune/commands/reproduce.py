@@ -44,7 +44,10 @@ def table_text(rows: list[dict]) -> str:
     lines = ["  ".join(f"{c:<{_WIDTHS[c]}}" for c in cols)]
     lines.append("  ".join("-" * _WIDTHS[c] for c in cols))
     for r in rows:
-        cells = [textwrap.wrap(str(r[c]), _WIDTHS[c]) or [""] for c in cols]
+        # a number keeps its unit: no break before "%" / "Hz", nor at hyphens
+        cells = [[ln.replace("\xa0", " ") for ln in textwrap.wrap(
+            str(r[c]).replace(" %", "\xa0%").replace(" Hz", "\xa0Hz"), _WIDTHS[c],
+            break_on_hyphens=False)] or [""] for c in cols]
         for i in range(max(len(c) for c in cells)):
             lines.append("  ".join(f"{(c[i] if i < len(c) else ''):<{_WIDTHS[k]}}"
                                    for c, k in zip(cells, cols, strict=True)).rstrip())
