@@ -62,9 +62,9 @@ def flux_linkage(motor: PMSM, i_d, i_q):
 
 
 def torque(motor: PMSM, i_d, i_q):
-    """Electromagnetic torque, corrected eq. 10, N m (vectorised)."""
-    i_d, i_q = np.asarray(i_d, float), np.asarray(i_q, float)
-    return 1.5 * motor.pole_pairs * (motor.psi_pm * i_q + (motor.L_d - motor.L_q) * i_d * i_q)
+    """Electromagnetic torque, corrected eq. 10, N m (vectorised: :func:`_torque` on arrays)."""
+    return _torque.py_func(float(motor.pole_pairs), motor.L_d, motor.L_q, motor.psi_pm,
+                           np.asarray(i_d, float), np.asarray(i_q, float))
 
 
 def current_derivatives(motor: PMSM, i_d, i_q, omega_m, u_d, u_q):
@@ -79,12 +79,12 @@ def steady_state_voltages(motor: PMSM, omega_m: float, i_d: float, i_q: float):
     """dq voltages holding constant currents at constant speed (eqs. 6-9 with d/dt = 0).
 
     ``u_d = R_s i_d - omega_e L_q i_q``, ``u_q = R_s i_q + omega_e (L_d i_d + psi_pm)``;
-    the last term is the back-EMF ``omega_e psi_pm``.
+    the last term is the back-EMF ``omega_e psi_pm``. Solved from :func:`_di_dq` itself:
+    ``di/dt`` is ``(u - ...)/L``, so ``u = -L di/dt`` at ``u = 0``.
     """
-    w_e = motor.pole_pairs * omega_m
-    u_d = motor.R_s * i_d - w_e * motor.L_q * i_q
-    u_q = motor.R_s * i_q + w_e * (motor.L_d * i_d + motor.psi_pm)
-    return u_d, u_q
+    di_d, di_q = _di_dq(motor.R_s, motor.L_d, motor.L_q, motor.psi_pm, float(motor.pole_pairs),
+                        float(i_d), float(i_q), float(omega_m), 0.0, 0.0)
+    return -motor.L_d * di_d, -motor.L_q * di_q
 
 
 def electrical_power(u_d, u_q, i_d, i_q):
