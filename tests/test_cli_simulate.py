@@ -103,9 +103,9 @@ def test_sweep_text_table_and_failed_variant(capsys):
 
 @pytest.mark.parametrize("argv, msg", [
     (["sweep", *SHORT], "give the values to sweep"),
-    (["simulate", "--duration", "-1"], "--duration must be > 0"),
+    (["simulate", "--duration", "-1"], "--duration: must be > 0"),
     (["simulate", "--t-start", "5", "--t-end", "4"], "empty"),
-    (["simulate", "--kv", "0"], "K_v must be > 0"),
+    (["simulate", "--kv", "0"], "K_v must be 0.01 .. 2000 1/s"),
     (["simulate", "no_such_experiment.toml", "--quick"], "no_such_experiment"),
 ])
 def test_bad_arguments_exit_2(capsys, argv, msg):

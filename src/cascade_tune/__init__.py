@@ -52,9 +52,13 @@ _LAZY = {
     **dict.fromkeys(["cosimulate", "CosimResult"], "cosim"),
     **dict.fromkeys(["sweep", "SweepResult"], "sweep"),
     "reproduce": "reproduce",
+    **dict.fromkeys(["CascadeTuneError", "InputError", "UsageError", "OutputError",
+                     "RunError"], "errors"),
+    "ProgramError": "process",
 }
 _SUBMODULES = {"tuning", "linear", "signals", "plots", "process", "mechanics", "drive",
-               "cosim", "experiment", "compare", "units", "paper", "plant", "motor"}
+               "cosim", "experiment", "compare", "units", "paper", "plant", "motor",
+               "errors", "files", "plausible"}
 
 __all__ = sorted(
     ["ParameterError", "data_path", "PMSM", "Axis", "BallScrew", "CascadeGains",

@@ -24,11 +24,15 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from .errors import InputError
+from .files import read_text, resolve_input
+from .plausible import plausible_range
+
 __all__ = ["ParameterError", "field", "build", "check_keys", "read_toml", "data_path",
            "resolve_data_file"]
 
 
-class ParameterError(ValueError):
+class ParameterError(InputError):
     """A parameter file or value is invalid.
 
     Attributes
@@ -58,9 +62,14 @@ def field(
     default: Any = dataclasses.MISSING,
     default_factory: Any = dataclasses.MISSING,
     choices: tuple | None = None,
+    kind: str | None = None,
 ):
-    """A dataclass field with unit, documentation and range metadata."""
-    meta = {"unit": unit, "doc": doc, "gt": gt, "ge": ge, "le": le, "lt": lt, "choices": choices}
+    """A dataclass field with unit, documentation and range metadata.
+
+    ``kind`` selects the plausible range of :data:`cascade_tune.plausible.PLAUSIBLE` where
+    the unit alone does not (default: the row of ``unit``)."""
+    meta = {"unit": unit, "doc": doc, "gt": gt, "ge": ge, "le": le, "lt": lt, "choices": choices,
+            "kind": kind}
     kw: dict[str, Any] = {"metadata": meta}
     if default is not dataclasses.MISSING:
         kw["default"] = default
@@ -69,11 +78,18 @@ def field(
     return dataclasses.field(**kw)
 
 
-def check_value(value: Any, f: dataclasses.Field, file, key: str) -> None:
-    """Check ``value`` against the range metadata of ``f``; raise :class:`ParameterError`."""
+def check_value(value: Any, f: dataclasses.Field, file, key: str,
+                plausible: bool = False) -> None:
+    """Check ``value`` against the range metadata of ``f`` (and with ``plausible`` its
+    magnitude, :func:`check_plausible`); raise :class:`ParameterError`."""
     m = f.metadata
     if m.get("choices") is not None and value not in m["choices"]:
         raise ParameterError(file, key, f"must be one of {list(m['choices'])}, got {value!r}")
+    if isinstance(value, (tuple, list)):
+        for i, v in enumerate(value):
+            if isinstance(v, (tuple, list, int, float)) and not isinstance(v, bool):
+                check_value(v, f, file, f"{key}[{i}]", plausible)
+        return
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         return
     unit = f" {m['unit']}" if m.get("unit") else ""
@@ -87,6 +103,21 @@ def check_value(value: Any, f: dataclasses.Field, file, key: str) -> None:
         raise ParameterError(file, key, f"must be < {m['lt']}{unit}, got {value!r}")
     if m.get("le") is not None and not value <= m["le"]:
         raise ParameterError(file, key, f"must be <= {m['le']}{unit}, got {value!r}")
+    if plausible:
+        check_plausible(value, f, file, key)
+
+
+def check_plausible(value: Any, f: dataclasses.Field, file, key: str) -> None:
+    """Magnitude of a value read from a file against :data:`cascade_tune.plausible.PLAUSIBLE`
+    (by the field's ``kind`` or unit; zero is exempt). Applied by :func:`build` only: values
+    set in Python (e.g. a vanishing flux linkage to decouple a motor in a test) are not."""
+    m = f.metadata
+    rng = plausible_range(m.get("unit", ""), m.get("kind"))
+    if rng is not None and value != 0 and not rng[0] <= abs(value) <= rng[1]:
+        lo, hi, u, what = rng
+        unit = f" {m['unit']}" if m.get("unit") else ""
+        raise ParameterError(file, key, f"{value!r}{unit} is not a plausible {what} "
+                             f"(|value| {lo:g} .. {hi:g} {u}; cascade_tune.plausible)")
 
 
 def validate(obj: Any, file=None, prefix: str = "") -> None:
@@ -189,7 +220,7 @@ def build(cls: type, mapping: Mapping[str, Any], file=None, prefix: str = ""):
                 raise ParameterError(file, key, f"missing required key{unit}")
             continue
         value = _convert(mapping[name], hints[name], file, key)
-        check_value(value, f, file, key)
+        check_value(value, f, file, key, plausible=True)
         kwargs[name] = value
     try:
         return cls(**kwargs)
@@ -202,11 +233,9 @@ def build(cls: type, mapping: Mapping[str, Any], file=None, prefix: str = ""):
 def read_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file; syntax errors name the file, line and column."""
     path = Path(path)
+    text = read_text(path, lambda msg: ParameterError(path, "", msg))
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ParameterError(path, "", "file not found") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ParameterError(path, "", f"TOML syntax error: {e}") from None
 
@@ -220,12 +249,10 @@ def data_path(*parts: str) -> Path:
     raise FileNotFoundError("cascade_tune data directory not found (broken installation?)")
 
 
-def resolve_data_file(path: str | Path, kind: str, suffix: str = ".toml") -> Path:
-    """Resolve ``path``: an existing file, or the stem of a shipped ``data/<kind>/`` file."""
-    p = Path(path)
-    if p.exists():
-        return p
-    shipped = data_path(kind, p.name if p.suffix else p.name + suffix)
-    if shipped.exists():
-        return shipped
-    raise ParameterError(p, "", f"file not found (and no shipped data/{kind}/{p.name})")
+def resolve_data_file(path: str | Path, kind: str, suffix: str = ".toml", *,
+                      base: Path | None = None, file=None, key: str = "") -> Path:
+    """:func:`cascade_tune.files.resolve_input` with errors as :class:`ParameterError`
+    (naming ``file`` and ``key`` when the name comes from another file, else ``path``)."""
+    return resolve_input(path, kind, suffix, base=base,
+                         error=lambda msg: ParameterError(file if file is not None else path,
+                                                          key, msg))

@@ -29,8 +29,9 @@ import numpy as np
 
 from ._jit import njit
 from .drive import CP_r, DriveModel, axis_step, drive_model
-from .experiment import Experiment
-from .process import MillingProcess, ReferenceProcess, process_step
+from .experiment import Experiment, check_run_size
+from .process import MillingProcess, ProcessError, ReferenceProcess, process_step
+from .process.milling import _check_block
 from .results import SimResult, SimulationDiverged
 
 __all__ = ["cosimulate", "CosimResult"]
@@ -132,7 +133,9 @@ def cosimulate(
     block_steps : int, optional
         Material-removal batch (default: just below one tooth pitch).
     progress : callable, optional
-        ``progress(done_steps, total_steps)`` after every block.
+        ``progress(done_steps, total_steps)`` at the start, after the pre-cut and after every
+        block; steps count from the start of the program (the ideal-axes part before the
+        warm-up included).
     method : {"fast", "reference"}
         ``"reference"``: from the first co-simulated step on, the literal per-step path in
         Python (shapely chip thickness and ``difference`` every step, the drives stepped one
@@ -170,6 +173,7 @@ def cosimulate(
     k_cut = int(round(max(exp.t_start - exp.warmup, 0.0) / dt))  # first step with drives
     k_end = min(int(round(exp.t_end / dt)) + 1, len(sp))
     n_all = k_end
+    check_run_size(k_end * dt, dt, exp.source)
     N = block_steps or proc.max_block_steps(float(sp.spindle_speed[:k_end].max()), dt)
     # ---- set-point arrays
     xr, yr = np.ascontiguousarray(sp.x[:k_end]), np.ascontiguousarray(sp.y[:k_end])
@@ -182,7 +186,6 @@ def cosimulate(
         dm = drive_model(exp.axes[name], dt=dt)
         dm.set_initial(ref[k_cut], vref[k_cut], 0.0, steady=vref[k_cut] != 0.0)
         dms[name] = dm
-    n_run = n_all - k_cut
     # Before the drives start, the TCP runs on the set-point shifted by the steady following
     # error (and screw twist) the drives start with, so the tool does not jump at k_cut.
     off = {}
@@ -200,6 +203,9 @@ def cosimulate(
     margin = exp.window_margin
     t_wall = time.perf_counter()
     block_secs = []
+    retried, pad_max = 0, 0.0  # blocks whose TCP left the window margin, largest pad (m)
+    if progress is not None:
+        progress(0, n_all)
     b = _precut(proc, sp, xr_pre, yr_pre, psi, spin, k_cut, dt, precut)
     while b < n_all:
         if method == "reference" and b >= k_cut:
@@ -219,7 +225,7 @@ def cosimulate(
             box = (tx + dx.min(), tx + dx.max(), ty + dy.min(), ty + dy.max())
             pad = margin
         saved = (dms["x"].x.copy(), dms["x"].cs.copy(), dms["y"].x.copy(), dms["y"].cs.copy())
-        for _attempt in range(4):
+        for _attempt in range(_WINDOW_ATTEMPTS):
             win = proc.prepare_block(box[0] - pad, box[1] + pad, box[2] - pad, box[3] + pad)
             touched[:] = 0
             xb, yb = (xr_pre, yr_pre) if is_ideal else (xr, yr)
@@ -234,7 +240,13 @@ def cosimulate(
             dms["x"].x[:], dms["x"].cs[:], dms["y"].x[:], dms["y"].cs[:] = saved
             pad = 4 * pad + 1e-6
         else:
-            raise RuntimeError(f"TCP outside the process window at t = {(b + done) * dt:.6f} s")
+            raise ProcessError(f"the TCP left the process window at t = {(b + done) * dt:.6f} "
+                               f"s by more than {pad:.3g} m (the drives do not follow the "
+                               "set-points)")
+        if not is_ideal and pad > margin:
+            retried, pad_max = retried + 1, max(pad_max, pad)
+        # a rapid or a stopped spindle with the tool in the material: error naming the line
+        _check_block(sp, proc, b, b + done, (H[b:b + done] > 0).any(axis=1))
         if status in (2, 3):
             name = "x" if status == 2 else "y"
             k_bad = b + done
@@ -249,11 +261,17 @@ def cosimulate(
         block_secs.append((b, time.perf_counter() - t0))
         b = e
         if progress is not None:
-            progress(max(0, b - k_cut), n_run)
+            progress(b, n_all)
     res = _assemble(exp, dms, sp, k_cut, n_all, AX, AY, H, FT, F, tcp, proc, ideal, N,
                     block_secs, complete=True)
     res.meta["wall_s"] = time.perf_counter() - t_wall
+    res.meta.update(window_margin=margin, window_retries=retried, window_pad_max=pad_max)
     return res
+
+
+#: Retries of a block whose TCP left the window, the margin growing 4x each time (from
+#: ``window_margin``: 50 um grows past 100 m, i.e. the whole machine, within 12 retries).
+_WINDOW_ATTEMPTS = 12
 
 
 def _precut(proc, sp, x, y, psi, spin, k_cut, dt, enabled) -> int:

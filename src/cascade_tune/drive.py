@@ -37,6 +37,7 @@ import numpy as np
 import scipy.linalg
 
 from ._jit import njit
+from ._toml import ParameterError
 from .params import Axis, CascadeGains
 from .plant import (
     PK_M_PF,
@@ -389,18 +390,7 @@ def controller_vector(axis: Axis, gains: CascadeGains, dt: float) -> np.ndarray:
     """Pack gains, limits and sampling of the cascade for the compiled controller."""
     c, m, lim = axis.control, axis.motor, axis.limits
     cp = np.zeros(CP_SIZE)
-
-    def ratio(T, name):
-        n = round(T / dt)
-        if n < 1 or abs(n * dt - T) > 1e-9 * T:
-            raise ValueError(f"control.{name} = {T} s is not an integer multiple of dt = {dt} s")
-        return n
-
-    cp[CP_nc] = ratio(c.T_current, "T_current")
-    cp[CP_ns] = ratio(c.T_speed, "T_speed")
-    cp[CP_np] = ratio(c.T_position, "T_position")
-    if c.delay_samples > MAX_DELAY:
-        raise ValueError(f"control.delay_samples = {c.delay_samples} > {MAX_DELAY}")
+    cp[CP_nc], cp[CP_ns], cp[CP_np] = controller_ratios(axis, dt)
     cp[CP_kv], cp[CP_kp], cp[CP_ti] = gains.kv, gains.kp, gains.ti
     cp[CP_kpi], cp[CP_tii] = gains.kp_i, gains.ti_i
     cp[CP_r], cp[CP_kT] = axis.r, m.k_T
@@ -418,6 +408,73 @@ def controller_vector(axis: Axis, gains: CascadeGains, dt: float) -> np.ndarray:
     return cp
 
 
+#: Largest slope*dt of the explicitly (ETD2) treated friction regularisation that is stable.
+FRICTION_STIFFNESS_LIMIT = 1.8
+
+
+def controller_ratios(axis: Axis, dt: float) -> tuple[int, int, int]:
+    """Steps per sample of the current, speed and position controllers at step ``dt``.
+
+    Raises
+    ------
+    ParameterError
+        (key ``control.<period>``) if a period is not an integer multiple of ``dt``, if the
+        periods are not ordered ``T_current <= T_speed <= T_position`` (an inner loop samples
+        at least as often as the one around it), or ``delay_samples > MAX_DELAY``.
+    """
+    c = axis.control
+    out = []
+    for name in ("T_current", "T_speed", "T_position"):
+        T = getattr(c, name)
+        n = round(T / dt)
+        if n < 1 or abs(n * dt - T) > 1e-9 * T:
+            raise ParameterError(None, f"control.{name}",
+                                 f"{T:g} s is not an integer multiple of the step dt = {dt:g} s"
+                                 f" (the controller samples every n steps); use a dt that "
+                                 f"divides it, e.g. {T / math.ceil(T / dt - 1e-9):g} s")
+        out.append(n)
+    if not c.T_current <= c.T_speed <= c.T_position:
+        raise ParameterError(None, "control", "periods must be ordered T_current <= T_speed "
+                             f"<= T_position, got {c.T_current:g}, {c.T_speed:g}, "
+                             f"{c.T_position:g} s")
+    if c.delay_samples > MAX_DELAY:
+        raise ParameterError(None, "control.delay_samples",
+                             f"{c.delay_samples} > {MAX_DELAY} (largest supported delay)")
+    return out[0], out[1], out[2]
+
+
+def friction_stiffness(plant, dt: float) -> float:
+    """``max |slope| dt`` of the regularised Coulomb friction at standstill: the explicit
+    (ETD2) treatment is stable below :data:`FRICTION_STIFFNESS_LIMIT` (diagonal of
+    ``A_friction - A_0``, eqs. 16-17 linearised at v = 0)."""
+    A0, _ = linear_matrices(plant, friction=False)
+    A_f, _ = linear_matrices(plant, friction=True)
+    return float(np.max(np.abs(np.diag(A_f - A0))) * dt)
+
+
+def check_step(axis: Axis, dt: float, rigid: bool = False) -> None:
+    """All checks of the fixed step ``dt`` against an axis: controller periods
+    (:func:`controller_ratios`) and the friction-regularisation stability limit.
+
+    Raises
+    ------
+    ParameterError
+        With the key of the axis parameter (``control.T_speed``, ``table.v_friction``);
+        ``file`` is ``"<python>"`` -- callers that know the files re-raise with them.
+    """
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ParameterError(None, "dt", f"must be a finite number > 0 s, got {dt!r}")
+    controller_ratios(axis, dt)
+    stiff = friction_stiffness(axis_plant(axis, rigid=rigid), dt)
+    if stiff > FRICTION_STIFFNESS_LIMIT:
+        f = stiff / FRICTION_STIFFNESS_LIMIT
+        raise ParameterError(None, "table.v_friction",
+                             f"friction regularisation too stiff for dt = {dt:g} s (slope*dt = "
+                             f"{stiff:.3g} > {FRICTION_STIFFNESS_LIMIT}): raise v_friction to "
+                             f">= {axis.table.v_friction * f:.3g} m/s or reduce dt to <= "
+                             f"{dt / f:.3g} s")
+
+
 def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
                 rigid: bool = False, mode: str = "position") -> DriveModel:
     """Assemble the discrete nonlinear axis (module docstring) for fixed step ``dt``.
@@ -427,23 +484,20 @@ def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
 
     Raises
     ------
-    ValueError
-        A controller period that is not an integer multiple of ``dt``, or a friction
-        regularisation too stiff for the explicit treatment at this ``dt``.
+    ParameterError
+        (a ValueError) A controller period that is not an integer multiple of ``dt``, or a
+        friction regularisation too stiff for the explicit treatment at this ``dt``
+        (:func:`check_step`).
     """
-    if not dt > 0:
-        raise ValueError(f"dt must be > 0, got {dt}")
+    if not (dt > 0 and math.isfinite(dt)):
+        raise ParameterError(None, "dt", f"must be a finite number > 0 s, got {dt!r}")
     gains = gains or axis.gains
     plant = axis_plant(axis, rigid=rigid)
     A0, B0 = linear_matrices(plant, friction=False)
     # the friction slope at standstill is treated explicitly (ETD2): keep it stable
-    A_f, _ = linear_matrices(plant, friction=True)
-    stiff = np.max(np.abs(np.diag(A_f - A0))) * dt
-    if stiff > 1.8:
-        raise ValueError(
-            f"friction regularisation too stiff for dt = {dt} s (slope*dt = {stiff:.2f} > 1.8):"
-            " increase table.v_friction or reduce dt"
-        )
+    stiff = friction_stiffness(plant, dt)
+    if stiff > FRICTION_STIFFNESS_LIMIT:
+        check_step(axis, dt, rigid=rigid)  # raises with the keys and the remedy
     Phi, G0, G1 = discretise(A0, dt)
     if mode not in ("position", "speed"):
         raise ValueError(f"mode must be 'position' or 'speed', got {mode!r}")

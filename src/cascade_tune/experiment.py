@@ -28,15 +28,46 @@ after ``warmup`` (closed-loop poles ~25 Hz, damping ~0.5: ~30 ms time constant).
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._toml import ParameterError, build, field
+from ._toml import ParameterError, build, field, resolve_data_file
+from .errors import InputError
 from .params import CascadeGains, Machine, load_machine
 from .process import ProcessSetup, load_process_setup
 from .process.toolpath import SetPoints
 
-__all__ = ["Experiment", "load_experiment"]
+__all__ = ["Experiment", "load_experiment", "check_run_size", "MAX_COSIM_SAMPLES"]
+
+#: Most steps one co-simulation may take: the run keeps ~60 float64 per step (chips and
+#: forces of every tooth, both axes' recorded signals), ~0.5 kB, so 3e6 steps are ~1.5 GB.
+MAX_COSIM_SAMPLES = 3_000_000
+#: Throughput assumed for the run-time estimate in the message, steps/s (coupled steps of
+#: the paper experiment on one core of a laptop; ``cascade-tune simulate`` prints the real one).
+STEPS_PER_SECOND_ESTIMATE = 1.0e5
+
+
+def check_run_size(t_total: float, dt: float, file, key: str = "process.dt") -> int:
+    """The number of steps ``t_total / dt``; an error above :data:`MAX_COSIM_SAMPLES`.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``file`` and ``key``, with the step count, the estimated run time and memory,
+        and the smallest ``dt`` that fits.
+    """
+    from .progress import format_count, format_duration
+
+    n = int(math.ceil(t_total / dt)) + 1
+    if n > MAX_COSIM_SAMPLES:
+        raise ParameterError(
+            file, key, f"dt = {dt:g} s gives {format_count(n)} steps for {t_total:.4g} s of "
+            f"program (limit {format_count(MAX_COSIM_SAMPLES)}): an estimated "
+            f"{format_duration(n / STEPS_PER_SECOND_ESTIMATE)} (h:mm:ss) and "
+            f"{n * 500 / 1e9:.1f} GB; use dt >= {t_total / (MAX_COSIM_SAMPLES - 1):.3g} s or a "
+            "shorter program")
+    return n
 
 _GAIN_KEYS = ("kv", "kp", "ti", "kp_i", "ti_i")
 
@@ -123,6 +154,7 @@ class Experiment:
     def with_dt(self, dt: float) -> Experiment:
         """A copy at another fixed step (set-points resampled; e.g. to tell a spectral line
         of the physics from an alias of the point-sampled tooth force, DESIGN 6)."""
+        check_run_size(float(self.setpoints.t[-1]), float(dt), self.source, "dt")
         process = dataclasses.replace(self.process, dt=float(dt))
         return dataclasses.replace(self, process=process,
                                    setpoints=process.setpoints(fixed=True))
@@ -135,11 +167,44 @@ class Experiment:
 
     def with_window(self, t_start: float | None = None, t_end: float | None = None,
                     warmup: float | None = None) -> Experiment:
-        """A copy with another analysed window (s)."""
+        """A copy with another analysed window (s).
+
+        Raises
+        ------
+        InputError
+            If the window is empty, negative, or starts after the end of the program.
+        """
+        t0 = self.t_start if t_start is None else float(t_start)
+        t1 = self.t_end if t_end is None else float(t_end)
+        t_prog = float(self.setpoints.t[-1])
+        if not (math.isfinite(t0) and math.isfinite(t1) and 0 <= t0 < t1):
+            raise InputError(f"{self.source}: the window {t0:.6g}..{t1:.6g} s is empty, "
+                             "negative or not finite")
+        if t0 >= t_prog:
+            raise InputError(f"{self.source}: the window starts at {t0:.6g} s, after the end "
+                             f"of the program ({t_prog:.6g} s)")
+        if t1 > t_prog + self.dt:
+            raise InputError(f"{self.source}: the window ends at {t1:.6g} s, after the end of "
+                             f"the program ({t_prog:.6g} s)")
+        if warmup is not None and not (math.isfinite(warmup) and warmup >= 0):
+            raise InputError(f"{self.source}: warm-up must be >= 0 s, got {warmup!r}")
         return dataclasses.replace(
             self, t_start=self.t_start if t_start is None else float(t_start),
             t_end=self.t_end if t_end is None else float(t_end),
             warmup=self.warmup if warmup is None else float(warmup))
+
+
+def _check_step(axes: dict, mspec: _MachineSpec, machine: Machine, dt: float, file) -> None:
+    """:func:`cascade_tune.drive.check_step` of every axis, naming both files and keys."""
+    from .drive import check_step
+
+    for prog_axis, ax in axes.items():
+        mname = getattr(mspec, prog_axis)
+        try:
+            check_step(ax, dt)
+        except ParameterError as e:
+            raise ParameterError(file, "process.dt", f"{dt:g} s does not fit axis {mname} of "
+                                 f"{machine.source}: axes.{mname}.{e.key}: {e.reason}") from None
 
 
 def _section_times(sp: SetPoints, n_number: int) -> tuple[float, float]:
@@ -161,10 +226,8 @@ def load_experiment(path: str | Path = "paper_2022") -> Experiment:
     if "machine" not in extra:
         raise ParameterError(file, "machine", "missing required table [machine] (file = ...)")
     mspec = build(_MachineSpec, extra["machine"], file, "machine.")
-    mpath = Path(mspec.file)
-    if not mpath.is_absolute() and (Path(file).parent / mpath).exists():
-        mpath = Path(file).parent / mpath
-    machine = load_machine(mpath)
+    machine = load_machine(resolve_data_file(mspec.file, "machines", base=Path(file).parent,
+                                             file=file, key="machine.file"))
     axes = {}
     for prog_axis, mname in (("x", mspec.x), ("y", mspec.y)):
         if mname not in machine.axes:
@@ -186,6 +249,10 @@ def load_experiment(path: str | Path = "paper_2022") -> Experiment:
             ax = axes[prog_axis]
             axes[prog_axis] = ax.replace(gains=dataclasses.replace(ax.gains, **ch))
     cspec = build(_CosimSpec, extra.get("cosim", {}), file, "cosim.")
+    _check_step(axes, mspec, machine, setup.dt, file)
+    # program duration from a coarse sampling, before the fixed-step one allocates
+    t_prog = float(setup.setpoints(fixed=True, dt=max(setup.dt, 1e-3)).t[-1])
+    check_run_size(t_prog, setup.dt, file)
     sp = setup.setpoints(fixed=True)
     sections = {label: _section_times(sp, n) for label, n in setup.sections.items()}
     for key in ("start", "end"):
@@ -197,6 +264,11 @@ def load_experiment(path: str | Path = "paper_2022") -> Experiment:
     t_end = sections[cspec.end][1] if cspec.end else float(sp.t[-1])
     if not t_end > t_start:
         raise ParameterError(file, "cosim.end", f"ends ({t_end} s) before it starts ({t_start} s)")
+    if "warmup" in extra.get("cosim", {}) and cspec.warmup > t_start:
+        at = f", section {cspec.start}" if cspec.start else ""
+        raise ParameterError(file, "cosim.warmup",
+                             f"{cspec.warmup:g} s is longer than the program before the start "
+                             f"({t_start:.4g} s{at})")
     return Experiment(
         name=setup.name, process=setup, machine=machine, axes=axes, setpoints=sp,
         t_start=t_start, t_end=t_end, warmup=min(cspec.warmup, t_start),

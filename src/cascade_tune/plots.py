@@ -706,7 +706,7 @@ def plot_compliance(
 
 
 def save(fig: Figure, path: str | os.PathLike[str], *, dpi: float = 150, **kwargs: Any) -> Path:
-    """Save ``fig`` to ``path``, creating missing directories; returns the path.
+    """Save ``fig`` to ``path`` atomically, creating missing directories; returns the path.
 
     Parameters
     ----------
@@ -722,7 +722,9 @@ def save(fig: Figure, path: str | os.PathLike[str], *, dpi: float = 150, **kwarg
     -------
     pathlib.Path
     """
+    from .files import atomic_write
+
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=dpi, **kwargs)
+    with atomic_write(p, "path") as tmp:  # a temporary name in the folder, then renamed
+        fig.savefig(tmp, dpi=dpi, **kwargs)
     return p

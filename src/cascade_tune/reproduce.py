@@ -23,11 +23,14 @@ from pathlib import Path
 import numpy as np
 
 from . import paper, signals
+from ._toml import ParameterError
 from .cosim import CosimResult, cosimulate
 from .experiment import Experiment, load_experiment
+from .files import atomic_write
 from .linear import linear_model
 from .mechanics import axis_chain, element_frequencies, modal_analysis
 from .signals import HILBERT_BAND, carrier_frequency
+from .sweep import result_warnings
 from .tuning import kv_study
 
 __all__ = ["reproduce", "Report", "envelope_spectrum", "HILBERT_BAND", "carrier_frequency"]
@@ -41,6 +44,7 @@ class Report:
     """Rows ``paper | ours | deviation | verdict | reason`` and the figures written."""
 
     rows: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)
     figures: list = field(default_factory=list)
     details: dict = field(default_factory=dict)
     timing: dict = field(default_factory=dict)
@@ -50,8 +54,9 @@ class Report:
                           "deviation": deviation, "verdict": verdict, "reason": reason})
 
     def as_dict(self) -> dict:
-        return {"rows": self.rows, "figures": self.figures, "details": self.details,
-                "timing": self.timing}
+        return {"rows": self.rows, "warnings": self.warnings, "figures": self.figures,
+                "details": self.details,
+                        "timing": self.timing}
 
     def markdown(self) -> str:
         out = ["# cascade-tune: reproduction of Ju, Gross & Hanenkamp (2022)", "",
@@ -60,6 +65,8 @@ class Report:
         for r in self.rows:
             out.append(f"| {r['quantity']} | {r['paper']} | {r['ours']} | {r['deviation']} | "
                        f"**{r['verdict']}** | {r['reason']} |")
+        if self.warnings:
+            out += ["", "## Warnings", ""] + [f"- {w}" for w in self.warnings]
         out += ["", "## Timing", ""]
         out += [f"- {k}: {v:.2f} s" for k, v in self.timing.items()]
         if self.figures:
@@ -123,10 +130,28 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     progress : callable
         Called with one line of text per stage (``None``: silent).
     """
+    from .files import OutputDir
+
+    with OutputDir(out) as od:  # checked first; replaces `out` as a whole at the end
+        rep = _reproduce(od.path, quick, experiment, kv_factors, progress)
+    rep.figures = [str(od.final_path(f)) for f in rep.figures]
+    (progress or (lambda *_: None))(f"wrote {od.final / 'report.md'}")
+    return rep
+
+
+def _check_sections(exp: Experiment) -> None:
+    """The sections the reproduction analyses (A; B and C for the feed change)."""
+    missing = [s for s in ("A", "B", "C") if s not in exp.sections]
+    if missing:
+        raise ParameterError(exp.source, "process.sections",
+                             f"the paper reproduction needs sections A, B and C (the cut of "
+                             f"Table 1); missing {missing}")
+
+
+def _reproduce(outdir: Path, quick, experiment, kv_factors, progress) -> Report:
     say = progress or (lambda *_: None)
-    outdir = Path(out)
-    outdir.mkdir(parents=True, exist_ok=True)
     exp = load_experiment(experiment) if isinstance(experiment, (str, Path)) else experiment
+    _check_sections(exp)
     rep = Report()
     t_all = time.perf_counter()
     f_t = signals.tooth_passing_frequency(paper.SPINDLE_RPM, paper.TEETH)
@@ -187,6 +212,7 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     run_exp = exp.with_window(t_end=exp.t_start + 1.5) if quick else exp
     t0 = time.perf_counter()
     r = cosimulate(run_exp)
+    rep.warnings += result_warnings(r, "A")
     rep.timing["co-simulation (warm-up + window)"] = time.perf_counter() - t0
     rep.details["cosim"] = {"simulated_s": float(r.t[-1] - r.t[0]), "steps": len(r.t),
                             "wall_s": r.meta["wall_s"],
@@ -258,9 +284,10 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     # ---- figures ---------------------------------------------------------------------
     rep.figures += _figures(outdir, exp, r, spec, carriers, curves, f_t, main_ax, quick)
     rep.timing["total"] = time.perf_counter() - t_all
-    (outdir / "report.md").write_text(rep.markdown())
-    (outdir / "report.json").write_text(json.dumps(rep.as_dict(), indent=1, default=_num))
-    say(f"wrote {outdir / 'report.md'}")
+    with atomic_write(outdir / "report.md") as fh:
+        fh.write(rep.markdown())
+    with atomic_write(outdir / "report.json") as fh:
+        fh.write(json.dumps(rep.as_dict(), indent=1, default=_num))
     return rep
 
 

@@ -8,6 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError, RunError
+from .files import atomic_write
+
 __all__ = ["SimResult", "SimulationDiverged", "load_result"]
 
 
@@ -72,22 +75,39 @@ class SimResult:
     def save(self, path: str | Path) -> Path:
         """Save to a compressed ``.npz`` (signals, units and meta)."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.suffix != ".npz":
+            path = path.with_suffix(path.suffix + ".npz")
         arrays = {f"sig__{k}": v for k, v in self.signals.items()}
-        np.savez_compressed(
-            path, t=self.t, __units__=json.dumps(self.units), __meta__=json.dumps(self.meta,
-                                                                                 default=str),
-            **arrays,
-        )
-        return path if path.suffix == ".npz" else path.with_suffix(path.suffix + ".npz")
+        with atomic_write(path, "wb") as fh:  # never a truncated file (interrupt, crash)
+            np.savez_compressed(
+                fh, t=self.t, __units__=json.dumps(self.units),
+                __meta__=json.dumps(self.meta, default=str), **arrays)
+        return path
 
     @classmethod
     def load(cls, path: str | Path) -> SimResult:
-        """Inverse of :meth:`save`."""
-        with np.load(path, allow_pickle=False) as z:
-            signals = {k[5:]: z[k] for k in z.files if k.startswith("sig__")}
-            return cls(t=z["t"], signals=signals, units=json.loads(str(z["__units__"])),
-                       meta=json.loads(str(z["__meta__"])))
+        """Inverse of :meth:`save`.
+
+        Raises
+        ------
+        InputError
+            Naming ``path`` if it is missing, not a file or not a saved result.
+        """
+        p = Path(path)
+        if not p.is_file():
+            raise InputError(f"{p}: " + ("is a directory, not a result file" if p.is_dir()
+                                         else "file not found"))
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                signals = {k[5:]: z[k] for k in z.files if k.startswith("sig__")}
+                return cls(t=z["t"], signals=signals, units=json.loads(str(z["__units__"])),
+                           meta=json.loads(str(z["__meta__"])))
+        except (OSError, ValueError, KeyError, EOFError) as e:  # zlib.error is an Exception
+            raise InputError(f"{p}: not a readable cascade-tune result ({e})") from None
+        except Exception as e:
+            if type(e).__module__ == "zlib":
+                raise InputError(f"{p}: not a readable cascade-tune result ({e})") from None
+            raise
 
     def plot(self, names=None, fig=None):
         """Plot signals (default: a few key ones) over time, one axes each."""
@@ -111,7 +131,7 @@ def load_result(path: str | Path) -> SimResult:
     return SimResult.load(path)
 
 
-class SimulationDiverged(RuntimeError):
+class SimulationDiverged(RunError):
     """The simulation left the physical range (NaN, runaway).
 
     Attributes

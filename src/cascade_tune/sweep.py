@@ -136,6 +136,48 @@ def tooth_passing_of(result, segment: slice | None = None) -> float:
     return abs(float(psi[-1] - psi[0])) / float(t[-1] - t[0]) / (2.0 * math.pi) * teeth
 
 
+def _where(label: str) -> str:
+    return "the analysed window" if label == "analysed" else f"section {label}"
+
+
+def result_warnings(result, section: str | None = "A") -> list[str]:
+    """What makes a co-simulation result meaningless or partial (thresholds stated):
+
+    the run did not finish (``meta["complete"]``); ``section`` is not in the analysed window
+    for ``_MIN_SECTION_SAMPLES`` steps (the whole window is used); blocks in which the TCP
+    deviated from the set-point motion by more than the experiment's ``window_margin``
+    (``meta["window_retries"]``); no chip in the summarised interval (``h.max == 0``: the
+    tool never touches the material; always the last entry).
+    """
+    r = result
+    seg, label = _segment(r, section)
+    out = []
+    if not r.meta.get("complete", True):
+        out.append("the run did not finish (partial result)")
+    if section is not None and label != section:
+        out.append(f"section {section!r} is not in the analysed window for at least "
+                   f"{_MIN_SECTION_SAMPLES} steps: summarised the whole analysed window")
+    if r.meta.get("window_retries"):
+        out.append(
+            f"the TCP deviated from the set-point motion by more than window_margin = "
+            f"{r.meta['window_margin'] * 1e6:.3g} um within {r.meta['window_retries']} "
+            f"block(s), by up to {r.meta['window_pad_max'] * 1e6:.4g} um: the drives do not "
+            "follow the program (gains? forces?)")
+    if "h" in r and not np.max(r["h"][seg], initial=0.0) > 0:
+        out.append(f"no engagement: the tool removes no material in {_where(label)} "
+                   f"({float(r.t[seg][0]):.4g}-{float(r.t[seg][-1]):.4g} s; largest chip 0 m, "
+                   "|F| = 0 N)")
+    return out
+
+
+def _ignore_sigint() -> None:
+    """Worker initialiser: Ctrl-C reaches the whole process group; only the parent handles
+    it (and shuts the pool down), so workers do not print tracebacks of their own."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def summarize(
     result,
     *,
@@ -188,7 +230,13 @@ def summarize(
         (``spectra=True``) ``{"{ax}.{m}": {"f": ndarray, "a": ndarray}}``: the envelope
         spectra up to 500 Hz (for :func:`cascade_tune.plots.plot_kv_spectra`).
     ``warnings``
-        Notes on what could not be computed.
+        What makes the numbers meaningless or partial, computed against stated thresholds:
+        no chip in the interval (``h.max == 0``: the tool does not touch the material; the
+        spectra are then not computed, they would show numerical noise as peaks); a line of
+        ``lines_hz`` not found within ``tol_hz``; blocks in which the TCP deviated from the
+        set-point motion by more than the experiment's ``window_margin``
+        (``meta["window_retries"]`` of :func:`cascade_tune.cosimulate`); a run that did not
+        finish; an envelope that could not be computed.
 
     Parameters
     ----------
@@ -236,7 +284,10 @@ def summarize(
         "real_time_factor": sim_time / wall if wall else None,
         "complete": bool(r.meta.get("complete", True)),
     }
-    warnings: list[str] = []
+    warnings = result_warnings(r, section)
+    engaged = "h" not in r or bool(np.max(r["h"][seg], initial=0.0) > 0)
+    if not engaged:
+        warnings[-1:] = [warnings[-1] + ": spectra not computed"] if warnings else []
     f_t = tooth_passing_of(r, seg)
     out["f_t"] = f_t
     lines = list(lines_hz) if lines_hz is not None else (
@@ -257,7 +308,7 @@ def summarize(
         else:
             fc = float(f_ref)
         out[f"{ax}.carrier_hz"] = fc
-        for m in ("peaks", "hilbert"):
+        for m in (("peaks", "hilbert") if engaged else ()):
             kw = (dict(method="peaks", f_ref=fc, periods=1.0) if m == "peaks"
                   else dict(method="hilbert", band=tuple(band)))
             try:
@@ -265,15 +316,21 @@ def summarize(
             except ValueError as e:
                 warnings.append(f"{ax}.{m}: {e}")
                 continue
+            missing = []
             for f0 in lines:
                 pk = es.peak_near(f0, tol_hz)
                 k = _fkey(f0)
                 if pk is None:
                     out[f"{ax}.{m}.a@{k}Hz"] = float(np.interp(f0, es.f, es.a))
                     out[f"{ax}.{m}.f@{k}Hz"] = None
+                    missing.append(k)
                 else:
                     out[f"{ax}.{m}.a@{k}Hz"] = float(pk.amplitude)
                     out[f"{ax}.{m}.f@{k}Hz"] = float(pk.frequency)
+            if missing:
+                warnings.append(f"{ax}.{m}: no spectral line within {tol_hz:g} Hz of "
+                                f"{', '.join(missing)} Hz (the value reported there is the "
+                                "spectrum's floor)")
             out[f"{ax}.{m}.top"] = [[float(p.frequency), float(p.amplitude)]
                                     for p in es.peaks(n=n_peaks, fmin=1.0)]
             if spectra:
@@ -722,9 +779,10 @@ class SweepResult:
         text = json.dumps(self.as_dict(spectra=spectra, tracebacks=tracebacks), indent=indent,
                           allow_nan=False)
         if path is not None:
-            p = Path(path)
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_text(text + "\n")
+            from .files import atomic_write
+
+            with atomic_write(Path(path)) as fh:
+                fh.write(text + "\n")
         return text
 
 
@@ -828,7 +886,8 @@ def sweep(
         if own:
             start_method = mp_context or default_start_method()
             executor = cf.ProcessPoolExecutor(max_workers=workers,
-                                              mp_context=mp.get_context(start_method))
+                                              mp_context=mp.get_context(start_method),
+                                              initializer=_ignore_sigint)
             executor_name = f"ProcessPoolExecutor({workers}, {start_method})"
         else:
             executor_name = type(executor).__name__

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
+from .errors import RunError
 from .linear import (
     CascadeEvaluator,
     LinearAxis,
@@ -72,7 +73,7 @@ __all__ = [
 ]
 
 
-class TuningError(ValueError):
+class TuningError(RunError, ValueError):
     """A tuning request cannot be met (unreachable target, unstable result, bad input)."""
 
 

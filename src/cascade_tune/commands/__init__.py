@@ -31,3 +31,15 @@ def select_axes(machine, axis: str | None):
         raise ParameterError(machine.source, f"axes.{axis}",
                              f"no such axis; have {sorted(machine.axes)}")
     return {axis: machine.axes[axis]}
+
+
+def warn(args, messages, echo: bool = True) -> None:
+    """Report warnings of a run: ``cascade-tune: warning: ...`` on stderr, and remember them
+    for ``--strict`` (exit status 1, :func:`cascade_tune.cli.main`). The warnings are also
+    kept where the run's results are (``warnings`` of the JSON and of ``report.md``);
+    ``echo=False`` where the text report on stdout already lists them."""
+    for m in messages or ():
+        if echo:
+            print(f"cascade-tune: warning: {m}", file=sys.stderr)
+        if hasattr(args, "_warnings"):
+            args._warnings.append(str(m))

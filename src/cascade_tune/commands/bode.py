@@ -39,7 +39,7 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from .. import paper
+    from .. import paper, plots
     from ..linear import default_omega, linear_model
     from ..tuning import kv_study
 
@@ -76,7 +76,7 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
             ax_mag.axvline(f_c, color=line.get_color(), ls=":", lw=0.8)
     ax_mag.set_ylim(-80, 80)
     p = out / f"bode_open_{name}.png"
-    fig.savefig(p, dpi=120)
+    plots.save(fig, p, dpi=120)
     plt.close(fig)
     paths.append(p)
 
@@ -92,7 +92,7 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
     cplt.axes[1, 0].set_ylim(-540, 45)
     cplt.axes[1, 0].set_yticks(np.arange(-540, 1, 90))
     p = out / f"bode_closed_{name}.png"
-    fig.savefig(p, dpi=120)
+    plots.save(fig, p, dpi=120)
     plt.close(fig)
     paths.append(p)
 
@@ -130,23 +130,25 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
     a2.text(0.01, 0.98, txt, transform=a2.transAxes, va="top", fontsize=7, family="monospace")
     fig.tight_layout()
     p = out / f"compliance_{name}.png"
-    fig.savefig(p, dpi=120)
+    plots.save(fig, p, dpi=120)
     plt.close(fig)
     paths.append(p)
     return paths
 
 
 def run(args) -> int:
+    from ..errors import UsageError
+    from ..files import check_output_folder
     from ..params import load_machine
 
     try:
         factors = tuple(float(v) for v in args.kv_factors.split(",") if v.strip())
     except ValueError:
-        print(f"cascade-tune bode: error: --kv-factors must be numbers, got {args.kv_factors!r}")
-        return 2
-    if not factors or any(k <= 0 for k in factors):
-        print("cascade-tune bode: error: --kv-factors must be positive")
-        return 2
+        raise UsageError("--kv-factors", f"must be numbers, got {args.kv_factors!r}") from None
+    if not factors or not all(0 < k < 1e3 for k in factors):
+        raise UsageError("--kv-factors", f"must be positive multiples (< 1000), got "
+                         f"{args.kv_factors!r}")
+    check_output_folder(args.out)
     m = load_machine(args.machine)
     written = {}
     for n, ax in select_axes(m, args.axis).items():

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from . import emit_json
+from . import emit_json, warn
 
 
 def add_parser(p) -> None:
@@ -25,6 +25,7 @@ def run(args) -> int:
         print(msg, file=sys.stderr, flush=True)
 
     rep = reproduce(args.out, quick=args.quick, experiment=args.experiment, progress=say)
+    warn(args, rep.warnings)
     if args.json:
         emit_json({"rows": rep.rows, "figures": rep.figures, "timing": rep.timing})
         return 0

@@ -38,7 +38,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from . import emit_json
+from ..errors import UsageError
+from ..files import atomic_write, output_dir
+from . import emit_json, warn
 
 #: ``--quick``: analysed window, s.
 QUICK_DURATION = 0.3
@@ -100,38 +102,48 @@ def load(args, command: str):
     """The experiment named on the command line, or an error exit code."""
     from ..experiment import load_experiment
 
-    try:
-        return load_experiment(args.experiment)
-    except (FileNotFoundError, IsADirectoryError) as e:
-        return fail(command, f"cannot read experiment {args.experiment!r}: {e}")
+    return load_experiment(args.experiment)  # errors: cascade_tune.errors (cli.main)
 
 
 def window(args, exp) -> tuple[float | None, float | None]:
     """``(t_start, t_end)`` for :func:`cosimulate` from the window options (s)."""
+    import math
+
+    if args.section not in exp.sections:
+        raise UsageError("--section", f"no section {args.section!r} in {exp.source}; have "
+                         f"{sorted(exp.sections)}")
     t_start = args.t_start
     duration = args.duration if args.duration is not None else (
         QUICK_DURATION if args.quick else None)
     if duration is not None:
-        if not duration > 0:
-            raise ValueError(f"--duration must be > 0, got {duration}")
+        if not (duration > 0 and math.isfinite(duration)):
+            raise UsageError("--duration", f"must be > 0 s, got {duration}")
         t_end = (exp.t_start if t_start is None else t_start) + duration
     else:
         t_end = args.t_end
     t0 = exp.t_start if t_start is None else t_start
     t1 = exp.t_end if t_end is None else t_end
-    if t0 < 0 or not t1 > t0:
-        raise ValueError(f"the window {t0:.4g}..{t1:.4g} s is empty or negative")
+    t_prog = float(exp.setpoints.t[-1])
+    opt = "--t-start" if args.t_start is not None else "--t-end/--duration"
+    if not (math.isfinite(t0) and math.isfinite(t1)) or t0 < 0 or not t1 > t0:
+        raise UsageError(opt, f"the window {t0:.4g}..{t1:.4g} s is empty or negative")
+    if t0 >= t_prog or t1 > t_prog + exp.dt:
+        raise UsageError(opt, f"the window {t0:.4g}..{t1:.4g} s is not within the program "
+                         f"(0..{t_prog:.4g} s)")
     return t_start, t_end
 
 
 def kv_values(args) -> list[float]:
     """K_v values of ``--kv`` and ``--kv-m-min-mm``, 1/s."""
+    from ..plausible import plausible_range
     from ..units import kv_from_m_min_mm
 
+    lo, hi, _, _ = plausible_range("1/s")
     kvs = [float(v) for v in args.kv] + [kv_from_m_min_mm(float(v)) for v in args.kv_m_min_mm]
-    bad = [v for v in kvs if not v > 0]
+    bad = [v for v in kvs if not lo <= v <= hi]
     if bad:
-        raise ValueError(f"K_v must be > 0, got {bad}")
+        raise UsageError("--kv" if args.kv else "--kv-m-min-mm",
+                         f"K_v must be {lo:g} .. {hi:g} 1/s (cascade_tune.plausible), got {bad}")
     return kvs
 
 
@@ -341,9 +353,9 @@ def save_summary(summary: dict, path: Path, extra: dict | None = None) -> str:
 
     from ..sweep import _jsonable
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_jsonable({**(extra or {}), **summary}), indent=1,
-                               allow_nan=False) + "\n")
+    with atomic_write(path) as fh:
+        fh.write(json.dumps(_jsonable({**(extra or {}), **summary}), indent=1,
+                            allow_nan=False) + "\n")
     return str(path)
 
 
@@ -355,28 +367,23 @@ def _without_spectra(s: dict) -> dict:
 
 
 def run(args) -> int:
-    try:
-        kvs = kv_values(args)
-    except ValueError as e:
-        return fail("simulate", str(e))
-    exp = load(args, "simulate")
-    if isinstance(exp, int):
-        return exp
-    try:
+    kvs = kv_values(args)
+    # --out is checked (and its staging folder made) before any work; it replaces the old
+    # folder as a whole at the end, or is dropped on an error or Ctrl-C (files.OutputDir)
+    with output_dir(args.out) as od:
+        exp = load(args, "simulate")
         t_start, t_end = window(args, exp)
-    except ValueError as e:
-        return fail("simulate", str(e))
-    if len(kvs) > 1:
-        return _run_many(args, exp, kvs, t_start, t_end)
-    return _run_one(args, exp, kvs[0] if kvs else None, t_start, t_end)
+        if len(kvs) > 1:
+            return _run_many(args, exp, kvs, t_start, t_end, od)
+        return _run_one(args, exp, kvs[0] if kvs else None, t_start, t_end, od)
 
 
-def _run_one(args, exp, kv, t_start, t_end) -> int:
+def _run_one(args, exp, kv, t_start, t_end, od) -> int:
     from ..cosim import cosimulate
     from ..results import SimulationDiverged
     from ..sweep import _jsonable, summarize
 
-    out = Path(args.out) if args.out else None
+    out = od.path
     import time
 
     bar = progress_bar(args, desc="co-simulation", unit="step")
@@ -387,7 +394,7 @@ def _run_one(args, exp, kv, t_start, t_end) -> int:
         bar.close()
         if out is not None and e.partial is not None:
             p = e.partial.save(out / "partial.npz")
-            print(f"partial result written to {p}", file=sys.stderr)
+            print(f"partial result written to {od.final_path(p)}", file=sys.stderr)
         return fail("simulate", str(e), 1)
     finally:
         bar.close()
@@ -402,6 +409,8 @@ def _run_one(args, exp, kv, t_start, t_end) -> int:
                                   {"experiment": exp.name, "source": exp.source,
                                    "gains": gains}))
         files += write_figures(res, summary, out, exp)
+    files = [str(od.final_path(f)) for f in files]
+    warn(args, summary["warnings"], echo=args.json)
     if args.json:
         emit_json(_jsonable({"experiment": exp.name, "source": exp.source, "gains": gains,
                              **_without_spectra(summary), "files": files}))
@@ -412,10 +421,10 @@ def _run_one(args, exp, kv, t_start, t_end) -> int:
     return 0 if summary.get("complete", True) else 1
 
 
-def _run_many(args, exp, kvs, t_start, t_end) -> int:
+def _run_many(args, exp, kvs, t_start, t_end, od) -> int:
     from ..sweep import sweep
 
-    out = Path(args.out) if args.out else None
+    out = od.path
     bar = progress_bar(args, len(kvs), desc="sweep", unit="variant")
     with bar:
         sw = sweep(exp, kv=kvs, max_workers=args.workers, progress=bar, analyse=analyser(args),
@@ -434,11 +443,13 @@ def _run_many(args, exp, kvs, t_start, t_end) -> int:
         sw.to_json(out / "sweep.json", spectra=True, tracebacks=True)
         files.append(str(out / "sweep.json"))
         files += write_kv_figures(sw, out)
-    return report_sweep(args, sw, files)
+    return report_sweep(args, sw, [str(od.final_path(f)) for f in files])
 
 
 def report_sweep(args, sw, files) -> int:
     """Print a sweep's table (or JSON) and return the exit status."""
+    for i, s in enumerate(sw.summaries):
+        warn(args, [f"variant {i} ({sw.labels[i]}): {w}" for w in (s or {}).get("warnings", [])])
     if args.json:
         d = sw.as_dict()
         d["table"] = sw.table()

@@ -24,12 +24,11 @@ Exit status: 0 if every variant succeeded, 1 if one failed, 2 on bad arguments o
 
 from __future__ import annotations
 
-from pathlib import Path
-
+from ..errors import UsageError
+from ..files import output_dir
 from .simulate import (
     add_run_arguments,
     analyser,
-    fail,
     kv_values,
     load,
     progress_bar,
@@ -54,24 +53,22 @@ def _dirname(params: dict) -> str:
 
 
 def run(args) -> int:
+    kvs = kv_values(args)
+    if not kvs and not args.kp and not args.ti:
+        raise UsageError("--kv", "give the values to sweep: --kv (and/or --kv-m-min-mm, --kp, "
+                         "--ti)")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError("--workers", f"must be >= 1, got {args.workers}")
+    with output_dir(args.out) as od:  # checked before any work, replaced as a whole
+        exp = load(args, "sweep")
+        t_start, t_end = window(args, exp)
+        return _run(args, exp, kvs, t_start, t_end, od)
+
+
+def _run(args, exp, kvs, t_start, t_end, od) -> int:
     from ..sweep import sweep
 
-    try:
-        kvs = kv_values(args)
-    except ValueError as e:
-        return fail("sweep", str(e))
-    if not kvs and not args.kp and not args.ti:
-        return fail("sweep", "give the values to sweep: --kv (and/or --kv-m-min-mm, --kp, --ti)")
-    if args.workers is not None and args.workers < 1:
-        return fail("sweep", f"--workers must be >= 1, got {args.workers}")
-    exp = load(args, "sweep")
-    if isinstance(exp, int):
-        return exp
-    try:
-        t_start, t_end = window(args, exp)
-    except ValueError as e:
-        return fail("sweep", str(e))
-    out = Path(args.out) if args.out else None
+    out = od.path
     keep = out is not None and args.save_results
     n = max(len(kvs), 1) * len(args.kp or [1]) * len(args.ti or [1])
     bar = progress_bar(args, n, desc="sweep", unit="variant")
@@ -90,4 +87,4 @@ def run(args) -> int:
         sw.to_json(out / "sweep.json", spectra=True, tracebacks=True)
         files.append(str(out / "sweep.json"))
         files += write_kv_figures(sw, out)
-    return report_sweep(args, sw, files)
+    return report_sweep(args, sw, [str(od.final_path(f)) for f in files])

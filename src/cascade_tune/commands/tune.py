@@ -33,9 +33,9 @@ def add_parser(p) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--retune", action="store_true",
                    help="run tune(axes, resonance_hz=..., a=...) instead of reading the gains")
-    p.add_argument("--resonance-hz", type=float, default=19.4,
+    p.add_argument("--resonance-hz", type=float, default=None,
                    help="with --retune: compliance-peak target, Hz (default 19.4, the paper's)")
-    p.add_argument("-a", type=float, default=2.0,
+    p.add_argument("-a", type=float, default=None,
                    help="with --retune: symmetrical-optimum parameter a (default 2)")
 
 
@@ -62,9 +62,19 @@ def _fmt(v, spec):
 
 
 def run(args) -> int:
+    from ..errors import UsageError
     from ..params import load_machine
     from ..tuning import TuningError
 
+    for opt, v in (("--resonance-hz", args.resonance_hz), ("-a", args.a)):
+        if v is not None and not args.retune:
+            raise UsageError(opt, "only has an effect with --retune")
+    if args.resonance_hz is not None and not 0.1 <= args.resonance_hz <= 1e4:
+        raise UsageError("--resonance-hz", f"must be 0.1 .. 1e4 Hz, got {args.resonance_hz!r}")
+    if args.a is not None and not 1 < args.a < 100:
+        raise UsageError("-a", f"must be > 1 and < 100, got {args.a!r}")
+    args.resonance_hz = 19.4 if args.resonance_hz is None else args.resonance_hz
+    args.a = 2.0 if args.a is None else args.a
     try:
         rep = tune_report(load_machine(args.machine), args.axis, args.retune,
                           args.resonance_hz, args.a)

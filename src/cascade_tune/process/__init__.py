@@ -21,6 +21,7 @@ from .milling import (
     ProcessError,
     ProcessResult,
     ProcessWarning,
+    ProgramError,
     ReferenceProcess,
     Window,
     simulate_process,
@@ -36,6 +37,7 @@ __all__ = [
     "Cutter", "Workpiece",
     "Kienzle", "Material", "load_material", "load_torque", "forces_xy", "FORCE_MODELS",
     "MillingProcess", "Window", "simulate_process", "ProcessResult", "ProcessError",
-    "ProcessWarning", "ReferenceProcess", "process_step", "run_block", "sweep_polygon",
+    "ProgramError", "ProcessWarning", "ReferenceProcess", "process_step", "run_block",
+    "sweep_polygon",
     "ProcessSetup", "load_process_setup",
 ]

@@ -58,6 +58,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
+from ..files import read_text
+
 __all__ = ["GCodeError", "Segment", "Program", "parse_gcode", "read_gcode"]
 
 MM = 1e-3
@@ -71,7 +74,7 @@ _TINY = 1e-12  # LinuxCNC TINY, for the semicircle allowance of R-format arcs
 _MAX_TURNS = 10_000
 
 
-class GCodeError(ValueError):
+class GCodeError(InputError):
     """A G-code program is invalid or outside the supported subset.
 
     Attributes
@@ -458,6 +461,8 @@ def parse_gcode(
         raise GCodeError(f"program text must be a str, got {type(text).__name__}", 1, 0, src)
     if units not in ("mm", "inch"):
         raise ValueError(f"units must be 'mm' or 'inch', got {units!r}")
+    if text.startswith("\ufeff"):  # UTF-8 byte-order mark (Windows CAM output)
+        text = text[1:]
     st = _State(units=units, pos=[float(v) for v in initial_position])
     segments: list[Segment] = []
     lines = text.splitlines()
@@ -508,12 +513,7 @@ def parse_gcode(
 def read_gcode(path: str | Path, **kwargs) -> Program:
     """Read and interpret a G-code file (see :func:`parse_gcode`); errors name the file."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise GCodeError("file not found", 1, 0, str(p)) from None
-    except UnicodeDecodeError as e:
-        raise GCodeError(f"not UTF-8 text ({e.reason})", 1, 0, str(p)) from None
+    text = read_text(p, lambda msg: GCodeError(msg, 1, 0, str(p)))
     return parse_gcode(text, source=str(p), **kwargs)
 
 

@@ -47,6 +47,7 @@ import shapely
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon
 
 from .._toml import ParameterError
+from ..errors import InputError, RunError
 from . import _kernel
 from .cutter import Cutter
 from .forces import FORCE_MODELS, Kienzle, Material, forces_xy
@@ -59,15 +60,25 @@ __all__ = [
     "Window",
     "ProcessResult",
     "ProcessError",
+    "ProgramError",
     "ProcessWarning",
     "simulate_process",
     "sweep_polygon",
 ]
 
 
-class ProcessError(RuntimeError):
-    """The process cannot be simulated as programmed (e.g. cutting with the spindle
-    stopped, a rapid move into material)."""
+class ProcessError(RunError):
+    """The milling process could not be computed (exit status 1)."""
+
+
+class ProgramError(InputError, ProcessError):
+    """The program is impossible on a machine (cutting with the spindle stopped, a rapid
+    move through material); names the G-code file and line (exit status 2)."""
+
+
+#: Tolerance of the path simplification before the pre-cut disc sweep, m (1 nm: far below
+#: any chip thickness, h_min = 1 um).
+PRECUT_SIMPLIFY = 1e-9
 
 
 class ProcessWarning(UserWarning):
@@ -398,6 +409,9 @@ class MillingProcess:
         if x.size == 0:
             return 0.0
         path = Point(x[0], y[0]) if x.size == 1 else LineString(np.column_stack([x, y]))
+        # the fixed-step path has a vertex per step (millions at a small dt): drop the ones
+        # within PRECUT_SIMPLIFY of the polyline (collinear on lines) before buffering
+        path = path.simplify(PRECUT_SIMPLIFY)
         disc = path.buffer(self.r_max, quad_segs=64)
         before = self.area
         keep = []
@@ -552,7 +566,7 @@ def _check_block(sp: SetPoints, proc: MillingProcess, b: int, e: int, engaged_st
         i = b + (int(hit[0]) if hit.size else int(idx[0]))
         span = sp.span_of_sample(i)
         n = f" (N{span.n})" if span.n is not None else ""
-        raise ProcessError(
+        raise ProgramError(
             f"{sp.program.source}:{span.line}{n}: the tool engages the material {what} at "
             f"t = {sp.t[i]:.4f} s, TCP = ({sp.x[i] * 1e3:.3f}, {sp.y[i] * 1e3:.3f}) mm")
 

@@ -49,7 +49,7 @@ import numpy as np
 import shapely.affinity
 from shapely.geometry import Polygon
 
-from .._toml import ParameterError, build, check_keys, data_path, field, read_toml
+from .._toml import ParameterError, build, check_keys, field, read_toml, resolve_data_file
 from .cutter import Cutter
 from .forces import FORCE_MODELS, Material, load_material
 from .gcode import GCodeError, Program, read_gcode
@@ -65,7 +65,7 @@ PASSTHROUGH_TABLES = ("machine", "gains", "cosim", "paper")
 @dataclass(frozen=True)
 class _WorkpieceSpec:
     shape: str = field(choices=("rectangle", "polygon"), doc="rectangle or polygon")
-    a_p_mm: float = field(unit="mm", gt=0, doc="axial depth of cut")
+    a_p_mm: float = field(unit="mm", gt=0, kind="depth of cut", doc="axial depth of cut")
     width_mm: float | None = field(unit="mm", gt=0, default=None, doc="rectangle width")
     height_mm: float | None = field(unit="mm", gt=0, default=None, doc="rectangle height")
     center_mm: tuple[float, ...] | None = field(unit="mm", default=None, doc="[x, y]")
@@ -81,7 +81,7 @@ class _WorkpieceSpec:
 
 @dataclass(frozen=True)
 class _CutterSpec:
-    diameter_mm: float = field(unit="mm", gt=0, doc="cutting diameter")
+    diameter_mm: float = field(unit="mm", gt=0, kind="tool diameter", doc="cutting diameter")
     teeth: int = field(unit="-", ge=1, doc="number of cutting edges")
     kappa_deg: float = field(unit="deg", gt=0, le=90, default=90.0, doc="entering angle")
     pitch_deg: tuple[float, ...] | None = field(unit="deg", default=None, doc="pitch angles")
@@ -166,21 +166,6 @@ class ProcessSetup:
         return simulate_process(self.program, self.cutter, self.workpiece, self.material, **kw)
 
 
-def _resolve(value: str, base: Path, kind: str, suffix: str, file, key: str) -> Path:
-    p = Path(value)
-    cands = [p] if p.is_absolute() else [base / p]
-    name = p.name if p.suffix else p.name + suffix
-    try:
-        cands.append(data_path(kind, name))
-    except FileNotFoundError:
-        pass
-    for c in cands:
-        if c.is_file():
-            return c
-    raise ParameterError(file, key, f"file {value!r} not found (looked in {base} and the "
-                         f"shipped data/{kind})")
-
-
 def _workpiece(spec: _WorkpieceSpec, file) -> Workpiece:
     mm = 1e-3
     pre = "process.workpiece."
@@ -241,14 +226,7 @@ def load_process_setup(path: str | Path = "paper_2022") -> ProcessSetup:
         Naming the file and the dotted key (also for G-code errors: key ``process.gcode``,
         with the G-code file, line and column in the message).
     """
-    p = Path(path)
-    if not p.exists():
-        name = p.name if p.suffix else p.name + ".toml"
-        shipped = data_path("experiments", name)
-        if not shipped.exists():
-            raise ParameterError(p, "", "file not found (and no shipped data/experiments/"
-                                 f"{name})")
-        p = shipped
+    p = resolve_data_file(path, "experiments")
     data = read_toml(p)
     check_keys(data, {"name", "description", "process", *PASSTHROUGH_TABLES}, p)
     for k in ("name", "description"):
@@ -258,13 +236,16 @@ def load_process_setup(path: str | Path = "paper_2022") -> ProcessSetup:
         raise ParameterError(p, "process", "missing required table [process]")
     spec = build(_ProcessSpec, data["process"], p, "process.")
     base = p.parent
-    gpath = _resolve(spec.gcode, base, "gcode", ".ngc", p, "process.gcode")
-    mpath = _resolve(spec.material, base, "materials", ".toml", p, "process.material")
+    gpath = resolve_data_file(spec.gcode, "gcode", ".ngc", base=base, file=p, key="process.gcode")
+    mpath = resolve_data_file(spec.material, "materials", base=base, file=p,
+                              key="process.material")
     material = load_material(mpath)
     try:
         program = read_gcode(gpath)
     except GCodeError as e:
         raise ParameterError(p, "process.gcode", str(e)) from None
+    if not program.segments:
+        raise ParameterError(p, "process.gcode", f"{gpath}: the program has no motion")
     wp = _workpiece(spec.workpiece, p)
     cs = spec.cutter
     try:
