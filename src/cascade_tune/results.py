@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -102,12 +104,9 @@ class SimResult:
                 signals = {k[5:]: z[k] for k in z.files if k.startswith("sig__")}
                 return cls(t=z["t"], signals=signals, units=json.loads(str(z["__units__"])),
                            meta=json.loads(str(z["__meta__"])))
-        except (OSError, ValueError, KeyError, EOFError) as e:  # zlib.error is an Exception
-            raise InputError(f"{p}: not a readable cascade-tune result ({e})") from None
-        except Exception as e:
-            if type(e).__module__ == "zlib":
-                raise InputError(f"{p}: not a readable cascade-tune result ({e})") from None
-            raise
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as e:
+            raise InputError(f"{p}: not a readable cascade-tune result "
+                             f"({type(e).__name__}: {e})") from None
 
     def plot(self, names=None, fig=None):
         """Plot signals (default: a few key ones) over time, one axes each."""

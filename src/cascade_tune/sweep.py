@@ -293,6 +293,7 @@ def summarize(
     lines = list(lines_hz) if lines_hz is not None else (
         [paper.MOTOR_RESONANCE_HZ] + ([f_t, 2.0 * f_t] if f_t > 0 else []))
     spec_out: dict[str, dict] = {}
+    missing: dict[str, list[str]] = {}  # line -> spectra without it
     relative = (t_from - t_an0, t_to - t_an0)
     for ax in ("x", "y"):
         key = f"{ax}.a_table"
@@ -316,25 +317,24 @@ def summarize(
             except ValueError as e:
                 warnings.append(f"{ax}.{m}: {e}")
                 continue
-            missing = []
             for f0 in lines:
                 pk = es.peak_near(f0, tol_hz)
                 k = _fkey(f0)
                 if pk is None:
                     out[f"{ax}.{m}.a@{k}Hz"] = float(np.interp(f0, es.f, es.a))
                     out[f"{ax}.{m}.f@{k}Hz"] = None
-                    missing.append(k)
+                    missing.setdefault(k, []).append(f"{ax}.{m}")
                 else:
                     out[f"{ax}.{m}.a@{k}Hz"] = float(pk.amplitude)
                     out[f"{ax}.{m}.f@{k}Hz"] = float(pk.frequency)
-            if missing:
-                warnings.append(f"{ax}.{m}: no spectral line within {tol_hz:g} Hz of "
-                                f"{', '.join(missing)} Hz (the value reported there is the "
-                                "spectrum's floor)")
             out[f"{ax}.{m}.top"] = [[float(p.frequency), float(p.amplitude)]
                                     for p in es.peaks(n=n_peaks, fmin=1.0)]
             if spectra:
                 spec_out[f"{ax}.{m}"] = {"f": es.f, "a": es.a}
+    for k, where in missing.items():
+        warnings.append(f"no spectral line within {tol_hz:g} Hz of {k} Hz in "
+                        f"{', '.join(where)} (the a@{k}Hz reported there is the spectrum's "
+                        "floor, not a line)")
     dev = {}
     for ax in ("x", "y"):
         if f"tcp_{ax}" in r and f"{ax}_ref" in r:

@@ -43,3 +43,14 @@ def warn(args, messages, echo: bool = True) -> None:
             print(f"cascade-tune: warning: {m}", file=sys.stderr)
         if hasattr(args, "_warnings"):
             args._warnings.append(str(m))
+
+
+def stage(args, text: str) -> None:
+    """One line ``<text> ...`` on stderr before a phase that may take seconds (loading,
+    analysis, figures), shown where the progress bar is (``--progress``; a terminal)."""
+    from ..progress import ProgressBar
+
+    mode = getattr(args, "progress", "auto")
+    bar = ProgressBar(enabled={"auto": None, "on": True, "off": False}.get(mode))
+    if bar.enabled:
+        print(f"{text} ...", file=sys.stderr, flush=True)

@@ -40,7 +40,7 @@ from pathlib import Path
 
 from ..errors import UsageError
 from ..files import atomic_write, output_dir
-from . import emit_json, warn
+from . import emit_json, stage, warn
 
 #: ``--quick``: analysed window, s.
 QUICK_DURATION = 0.3
@@ -371,6 +371,7 @@ def run(args) -> int:
     # --out is checked (and its staging folder made) before any work; it replaces the old
     # folder as a whole at the end, or is dropped on an error or Ctrl-C (files.OutputDir)
     with output_dir(args.out) as od:
+        stage(args, f"loading {args.experiment}")
         exp = load(args, "simulate")
         t_start, t_end = window(args, exp)
         if len(kvs) > 1:
@@ -399,11 +400,13 @@ def _run_one(args, exp, kv, t_start, t_end, od) -> int:
     finally:
         bar.close()
     wall = time.perf_counter() - t0
+    stage(args, "envelope spectra")
     summary = summarize(res, section=args.section)
     summary["wall_time"] = wall
     gains = gains_dict(exp, kv)
     files = []
     if out is not None:
+        stage(args, f"writing {od.final}")
         files.append(str(res.save(out / "result.npz")))
         files.append(save_summary(summary, out / "summary.json",
                                   {"experiment": exp.name, "source": exp.source,
