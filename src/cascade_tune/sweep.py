@@ -170,12 +170,12 @@ def result_warnings(result, section: str | None = "A") -> list[str]:
     return out
 
 
-def _ignore_sigint() -> None:
-    """Worker initialiser: Ctrl-C reaches the whole process group; only the parent handles
-    it (and shuts the pool down), so workers do not print tracebacks of their own."""
+def _quiet_sigint() -> None:
+    """Worker initialiser: Ctrl-C reaches the whole process group; a worker ends at once and
+    silently (the parent reports the interrupt), instead of printing its own traceback."""
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, lambda *_: os._exit(130))
 
 
 def summarize(
@@ -887,7 +887,7 @@ def sweep(
             start_method = mp_context or default_start_method()
             executor = cf.ProcessPoolExecutor(max_workers=workers,
                                               mp_context=mp.get_context(start_method),
-                                              initializer=_ignore_sigint)
+                                              initializer=_quiet_sigint)
             executor_name = f"ProcessPoolExecutor({workers}, {start_method})"
         else:
             executor_name = type(executor).__name__
