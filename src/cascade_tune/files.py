@@ -210,6 +210,17 @@ def _signals_deferred() -> Iterator[None]:
             raise KeyboardInterrupt
 
 
+def _out_path(path: str | Path, argument: str) -> Path:
+    """``path`` of an output folder: not empty, not an existing file."""
+    s = str(path)
+    if not s.strip():
+        raise OutputError(f"argument {argument}: empty path")
+    p = Path(s).expanduser()
+    if p.exists() and not p.is_dir():
+        raise OutputError(f"argument {argument}: {p} exists and is not a folder")
+    return p
+
+
 class OutputDir:
     """A results folder written as a whole (module docstring).
 
@@ -233,14 +244,8 @@ class OutputDir:
     """
 
     def __init__(self, path: str | Path, argument: str = "--out"):
-        s = str(path)
-        if not s.strip():
-            raise OutputError(f"argument {argument}: empty path")
-        self.final = Path(s).expanduser()
+        self.final = f = _out_path(path, argument)
         self.argument = argument
-        f = self.final
-        if f.exists() and not f.is_dir():
-            raise OutputError(f"argument {argument}: {f} exists and is not a folder")
         if f.is_dir() and any(f.iterdir()) and not (f / MARKER).is_file():
             raise OutputError(f"argument {argument}: {f} is a non-empty folder that "
                               f"cascade-tune did not write (no {MARKER} in it); it would be "
@@ -324,12 +329,7 @@ def check_output_folder(path: str | Path, argument: str = "--out") -> Path:
     ------
     OutputError
     """
-    s = str(path)
-    if not s.strip():
-        raise OutputError(f"argument {argument}: empty path")
-    p = Path(s).expanduser()
-    if p.exists() and not p.is_dir():
-        raise OutputError(f"argument {argument}: {p} exists and is not a folder")
+    p = _out_path(path, argument)
     try:
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=p, prefix=".cascade-tune-probe-")
