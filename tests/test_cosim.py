@@ -67,7 +67,8 @@ def test_kv_override_and_save_load(exp, tmp_path):
 def test_experiment_errors(tmp_path):
     text = cst.data_path("experiments", "paper_2022.toml").read_text()
     gcode = cst.data_path("gcode", "paper_2022.ngc")
-    text = text.replace('gcode = "paper_2022.ngc"', f'gcode = "{gcode}"')
+    assert 'gcode = "paper_2022"' in text
+    text = text.replace('gcode = "paper_2022"', f'gcode = "{gcode}"')
     cases = {
         'start = "A"': ('start = "Z"', "cosim.start"),
         'file = "dnm500"': ('file = "dnm500"\nz = "q"', "machine.z"),

@@ -206,7 +206,8 @@ def cosimulate(
     retried, pad_max = 0, 0.0  # blocks whose TCP left the window margin, largest pad (m)
     if progress is not None:
         progress(0, n_all)
-    b = _precut(proc, sp, xr_pre, yr_pre, psi, spin, k_cut, dt, precut)
+    b = _precut(proc, sp, xr_pre, yr_pre, psi, spin, k_cut, dt, precut,
+                None if progress is None else (lambda k: progress(k, n_all)))
     while b < n_all:
         if method == "reference" and b >= k_cut:
             _reference_steps(b, n_all, ideal, xr, vxr, yr, vyr, psi, spin, dms, AX, AY,
@@ -274,9 +275,15 @@ def cosimulate(
 _WINDOW_ATTEMPTS = 12
 
 
-def _precut(proc, sp, x, y, psi, spin, k_cut, dt, enabled) -> int:
-    """Disc-sweep pre-cut up to two revolutions before ``k_cut``; returns the first step
-    to compute per block (0 when not applicable)."""
+#: Steps of the pre-cut swept at once (one progress update each; the union of the chunks'
+#: disc sweeps is the sweep of the whole path, as consecutive chunks share a point).
+PRECUT_CHUNK = 50_000
+
+
+def _precut(proc, sp, x, y, psi, spin, k_cut, dt, enabled, progress=None) -> int:
+    """Disc-sweep pre-cut up to two revolutions before ``k_cut``, in chunks of
+    :data:`PRECUT_CHUNK` steps (``progress(k)`` after each); returns the first step to
+    compute per block (0 when not applicable)."""
     if not enabled or k_cut < 2:
         return 0
     w = float(sp.spindle_speed[:k_cut].max())
@@ -289,7 +296,11 @@ def _precut(proc, sp, x, y, psi, spin, k_cut, dt, enabled) -> int:
                                              for i in sp.segment[:k_exact]])
     if bad.any() and proc.engaged_with_disc(x[:k_exact][bad], y[:k_exact][bad]):
         return 0
-    proc.precut(x[:k_exact], y[:k_exact], psi[k_exact - 1])
+    for a in range(0, k_exact - 1, PRECUT_CHUNK):
+        e = min(a + PRECUT_CHUNK, k_exact - 1)
+        proc.precut(x[a:e + 1], y[a:e + 1], psi[e])
+        if progress is not None:
+            progress(e + 1)
     return k_exact
 
 

@@ -30,7 +30,10 @@ A->B feed change, or the first second), ``envelope_spectrum_{x,y}.png`` (Fig. 8 
 files, plus ``sweep.json`` and ``kv_spectra_{x,y}.png`` (Fig. 9 style).
 
 Exit status: 0 on success, 1 if a co-simulation failed (e.g. diverged; the partial result is
-still written with ``--out``), 2 on bad arguments or files.
+still written with ``--out``) or, with ``--strict``, produced warnings (no engagement, a line
+not found, ...), 2 on bad arguments or files, including a rapid (G0) through material or
+cutting with the spindle stopped. ``--out`` is checked first and replaced as a whole at the
+end (README, "Inputs, errors and exit status").
 """
 
 from __future__ import annotations

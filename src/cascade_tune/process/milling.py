@@ -408,10 +408,14 @@ class MillingProcess:
         y = np.asarray(y, dtype=float)
         if x.size == 0:
             return 0.0
-        path = Point(x[0], y[0]) if x.size == 1 else LineString(np.column_stack([x, y]))
-        # the fixed-step path has a vertex per step (millions at a small dt): drop the ones
-        # within PRECUT_SIMPLIFY of the polyline (collinear on lines) before buffering
-        path = path.simplify(PRECUT_SIMPLIFY)
+        # the fixed-step path has a vertex per step (millions at a small dt): drop repeated
+        # points (standstill; degenerate lines are very slow to buffer) and the ones within
+        # PRECUT_SIMPLIFY of the polyline (collinear on lines) before buffering
+        moved = np.ones(x.size, dtype=bool)
+        moved[1:] = (np.diff(x) != 0.0) | (np.diff(y) != 0.0)
+        xs, ys = x[moved], y[moved]
+        path = (Point(xs[0], ys[0]) if xs.size == 1
+                else LineString(np.column_stack([xs, ys])).simplify(PRECUT_SIMPLIFY))
         disc = path.buffer(self.r_max, quad_segs=64)
         before = self.area
         keep = []

@@ -6,8 +6,9 @@ file and the dotted key)::
     name = "..."                     # optional, free text
     description = "..."              # optional
     [process]
-    gcode = "paper_2022.ngc"         # path relative to this file, or a shipped data/gcode file
-    material = "x2crnimo17-12-2"     # path relative to this file, or a shipped data/materials
+    gcode = "paper_2022"             # bare name: shipped data/gcode/paper_2022.ngc; a name
+                                     #   with a slash or suffix is a path relative to this file
+    material = "x2crnimo17-12-2"     # likewise: shipped data/materials, or a path
     dt = 1e-4                        # s, fixed simulation step
     force_model = "paper"            # "paper" (tangential only) or "full"
     [process.workpiece]
