@@ -330,7 +330,7 @@ BAD_ARGV = [
     (["simulate", "--quick", "--out", ""], 2, "empty path"),
     (["sweep", "--duration", "0.1"], 2, "give the values to sweep"),
     (["sweep", "--kv", "30", "--workers", "0"], 2, "--workers"),
-    (["reproduce", "--quick", "--experiment", "nosections.toml"], 2, "sections A, B and C"),
+    (["reproduce", "--quick", "--experiment", "nosections.toml"], 2, "at least one section"),
 ]
 
 

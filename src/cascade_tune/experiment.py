@@ -153,7 +153,7 @@ class Experiment:
 
     def with_dt(self, dt: float) -> Experiment:
         """A copy at another fixed step (set-points resampled; e.g. to tell a spectral line
-        of the physics from an alias of the point-sampled tooth force, DESIGN 6)."""
+        of the physics from an alias of the point-sampled tooth force, docs/model.md §5.4)."""
         check_run_size(float(self.setpoints.t[-1]), float(dt), self.source, "dt")
         process = dataclasses.replace(self.process, dt=float(dt))
         return dataclasses.replace(self, process=process,

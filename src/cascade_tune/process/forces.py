@@ -10,7 +10,7 @@ with the uncut chip thickness ``h`` and chip width ``b``. ``k_c1.1`` is ``k_c`` 
 ``h = b = 1 mm``; the six correction factors are for rake angle, cutting speed, chip upsetting,
 tool wear, cutting material and cooling lubricant (paper Table 2 for X2CrNiMo17-12-2).
 
-Force models (DESIGN §3.6)
+Force models (docs/model.md §2.6)
 --------------------------
 ``"paper"``
     Tangential (cutting) force ``F_c`` only, as the paper applies it.
@@ -22,7 +22,7 @@ Force models (DESIGN §3.6)
     axial part ``F_cN * cos(kappa)`` is not used by the 2-D model.
 
 Chip geometry: ``b = a_p / sin(kappa)`` and ``h = h_r * sin(kappa)``, with ``h_r`` the chip
-thickness measured in the tool plane along the ray TCP -> edge tip (DESIGN §3.8). The corner
+thickness measured in the tool plane along the ray TCP -> edge tip (docs/model.md §2.8). The corner
 radius of the insert does not change the chip cross-section ``A = h * b`` (paper eq. 18).
 
 Minimum chip thickness: ``k_c`` is singular for ``h -> 0`` (``h^-m_c``) although ``F_c ~
@@ -59,6 +59,7 @@ __all__ = [
     "forces_xy",
     "load_torque",
     "kienzle_tooth_force",
+    "mean_cutting_force",
     "COEF_SIZE",
 ]
 
@@ -224,6 +225,54 @@ def kienzle_tooth_force(h_r, a_p, coef):
     if coef[6] != 0.0:
         fr = coef[2] * b * h ** coef[3] * sk
     return h, fc, fr
+
+
+def mean_cutting_force(coef, a_p: float, f_z: float, phi_engaged: float, teeth: int) -> float:
+    """Magnitude of the time-mean force on the cutter for the textbook chip h = f_z sin(phi).
+
+    Average milling force (Altintas, *Manufacturing Automation*, 2nd ed., Sect. 2.4.1): with the
+    immersion angle ``phi`` of a tooth (0 where the edge moves along the feed) and the chip
+    ``h = f_z sin(phi)`` of a circular tooth path, the tooth forces ``F_c`` (tangential) and
+    ``F_r`` (radial, ``"full"`` model) of :func:`kienzle_tooth_force` averaged over one
+    revolution give the mean force vector
+
+        F_mean = Z / (2 pi) | int_engagement (i F_c(phi) + F_r(phi)) e^{i phi} dphi |,
+
+    independent of where the engagement arc lies; in climb milling it ends at ``phi = pi``
+    (``h = 0`` at the exit), so the arc is ``[pi - phi_engaged, pi]``.
+
+    Parameters
+    ----------
+    coef : float64[8]
+        :meth:`Kienzle.coefficients`.
+    a_p : float
+        Axial depth of cut, m.
+    f_z : float
+        Feed per tooth, m.
+    phi_engaged : float
+        Engagement arc, rad (``arccos(1 - a_e / R)`` for a radial depth ``a_e`` at the wall).
+    teeth : int
+        Number of teeth Z.
+
+    Returns
+    -------
+    float
+        ``|F_mean|``, N.
+    """
+    from scipy.integrate import quad
+
+    if not (0.0 < phi_engaged <= math.pi):
+        raise ValueError(f"phi_engaged must be in (0, pi], got {phi_engaged}")
+
+    def comp(phi, part):
+        _, fc, fr = kienzle_tooth_force(f_z * math.sin(phi), a_p, coef)
+        z = (1j * fc + fr) * complex(math.cos(phi), math.sin(phi))
+        return z.real if part == 0 else z.imag
+
+    lo, hi = math.pi - phi_engaged, math.pi
+    re = quad(comp, lo, hi, args=(0,), limit=200)[0]
+    im = quad(comp, lo, hi, args=(1,), limit=200)[0]
+    return teeth / (2.0 * math.pi) * math.hypot(re, im)
 
 
 def forces_xy(F_c, F_r, theta, spin_dir):
