@@ -108,7 +108,8 @@ def test_other_spindle_speed_moves_the_tooth_passing_row(tmp_path):
     assert "S796" in ngc
     (tmp_path / "fast.ngc").write_text(ngc.replace("S796", "S900"))
     toml = (DATA / "experiments" / "paper_2022.toml").read_text()
-    toml = re.sub(r'gcode = "paper_2022.ngc"', f'gcode = "{tmp_path / "fast.ngc"}"', toml)
+    toml, n = re.subn(r'gcode = "paper_2022"', f'gcode = "{tmp_path / "fast.ngc"}"', toml)
+    assert n == 1
     toml = toml.replace('name = "paper_2022"', 'name = "fast_spindle"')
     (tmp_path / "fast.toml").write_text(toml)
     rep = reproduce(tmp_path / "out", quick=True, experiment=tmp_path / "fast.toml",
