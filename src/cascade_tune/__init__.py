@@ -52,10 +52,13 @@ _LAZY = {
     **dict.fromkeys(["cosimulate", "CosimResult"], "cosim"),
     **dict.fromkeys(["sweep", "SweepResult"], "sweep"),
     "reproduce": "reproduce",
+    **dict.fromkeys(["CascadeTuneError", "InputError", "UsageError", "OutputError",
+                     "RunError"], "errors"),
+    "ProgramError": "process",
 }
 _SUBMODULES = {"tuning", "linear", "signals", "plots", "process", "mechanics", "drive",
                "cosim", "experiment", "compare", "units", "paper", "plant", "motor",
-               "outputs", "progress"}
+               "outputs", "progress", "errors", "files", "plausible"}
 
 __all__ = sorted(
     ["ParameterError", "CascadeTuneWarning", "data_path", "PMSM", "Axis", "BallScrew",

@@ -221,11 +221,12 @@ def write_kv_figures(sw, out: Path) -> list[str]:
 def save_summary(summary: dict, path: Path, extra: dict | None = None) -> str:
     import json
 
+    from .files import atomic_write
     from .sweep import _jsonable
 
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_jsonable({**(extra or {}), **summary}), indent=1,
-                               allow_nan=False) + "\n")
+    with atomic_write(path) as fh:
+        fh.write(json.dumps(_jsonable({**(extra or {}), **summary}), indent=1,
+                            allow_nan=False) + "\n")
     return str(path)
 
 
