@@ -29,6 +29,7 @@ import numpy as np
 
 from ._jit import njit
 from .drive import CP_r, DriveModel, axis_step, drive_model
+from .errors import ArgumentError, check_choice, check_instance, check_integer
 from .experiment import Experiment, check_run_size
 from .process import MillingProcess, ProcessError, ReferenceProcess, process_step
 from .process.milling import _check_block
@@ -157,8 +158,15 @@ def cosimulate(
     SimulationDiverged
         With the time, the state of the axis that diverged and ``.partial``.
     """
-    if method not in ("fast", "reference"):
-        raise ValueError(f"method must be 'fast' or 'reference', got {method!r}")
+    fn = "cosimulate"
+    check_instance(fn, "experiment", experiment, Experiment,
+                   "an Experiment (cascade_tune.load_experiment(...))")
+    check_choice(fn, "method", method, ("fast", "reference"))
+    if block_steps is not None:
+        block_steps = check_integer(fn, "block_steps", block_steps, ge=1)
+    if progress is not None and not callable(progress):
+        raise ArgumentError(fn, "progress", f"must be a function (done, total), got "
+                            f"{type(progress).__name__}")
     exp = experiment
     if gains is not None or kv is not None:
         exp = exp.with_gains(gains, **({"kv": kv} if kv is not None else {}))

@@ -41,6 +41,7 @@ import scipy.linalg
 
 from ._jit import njit
 from ._toml import ParameterError
+from .errors import ArgumentError, check_instance, check_integer, check_number
 from .motor import _torque
 from .params import Axis, CascadeGains
 from .plant import (
@@ -54,6 +55,7 @@ from .plant import (
     linear_matrices,
     operating_point,
 )
+from .plausible import plausible_range
 from .results import SimResult, SimulationDiverged
 
 __all__ = [
@@ -374,6 +376,9 @@ def controller_vector(axis: Axis, gains: CascadeGains, dt: float) -> np.ndarray:
 
 
 #: Largest slope*dt of the explicitly (ETD2) treated friction regularisation that is stable.
+#: Most steps simulate_axis accepts (the record of 50 M steps is already ~9 GB).
+_MAX_STEPS = 50_000_000
+
 FRICTION_STIFFNESS_LIMIT = 1.8
 
 
@@ -522,20 +527,31 @@ def initial_state(dm: DriveModel, x_ref0: float, v0: float, F_L0: float, steady:
     return x, cs
 
 
-def _as_series(value, t: np.ndarray, name: str) -> np.ndarray:
-    if value is None:
-        return np.zeros_like(t)
-    if callable(value):
-        out = np.asarray(np.vectorize(value, otypes=[float])(t), float)
-    elif np.ndim(value) == 0:
-        out = np.full_like(t, float(value))
-    else:
-        out = np.asarray(value, float)
-        if out.shape != t.shape:
-            raise ValueError(f"{name}: expected {t.shape[0]} samples (one per step), got "
-                             f"{out.shape}")
+def _as_series(value, t: np.ndarray, name: str, function: str = "simulate_axis",
+               bound=None) -> np.ndarray:
+    """A signal argument (number, one value per step, or a function of t) as an array;
+    ``bound``: a row of :data:`cascade_tune.plausible.PLAUSIBLE` its magnitude must keep."""
+    try:
+        if value is None:
+            return np.zeros_like(t)
+        if callable(value):
+            out = np.asarray(np.vectorize(value, otypes=[float])(t), float)
+        elif np.ndim(value) == 0:
+            out = np.full_like(t, float(value))
+        else:
+            out = np.asarray(value, float)
+    except (TypeError, ValueError) as e:
+        raise ArgumentError(function, name, f"must be a number, an array of {t.shape[0]} "
+                            f"values or a function of t ({e})") from None
+    if out.shape != t.shape:
+        raise ArgumentError(function, name, f"expected {t.shape[0]} samples (one per step), "
+                            f"got shape {out.shape}")
     if not np.all(np.isfinite(out)):
-        raise ValueError(f"{name} contains non-finite values")
+        raise ArgumentError(function, name, "contains non-finite values")
+    if bound is not None and out.size and np.abs(out).max() > bound[1]:
+        raise ArgumentError(function, name, f"reaches {np.abs(out).max():.3g} {bound[2]}, not a "
+                            f"plausible {bound[3]} (|value| <= {bound[1]:g} {bound[2]}; "
+                            "cascade_tune.plausible)")
     return out
 
 
@@ -586,12 +602,24 @@ def simulate_axis(
     SimulationDiverged
         With the time, the state and ``.partial`` (the result up to there).
     """
-    n = int(round(t_end / dt))
+    fn = "simulate_axis"
+    check_instance(fn, "axis", axis, Axis)
+    if gains is not None:
+        check_instance(fn, "gains", gains, CascadeGains)
+    dt = check_number(fn, "dt", dt, gt=0, unit="s")
+    t_end = check_number(fn, "t_end", t_end, gt=0, unit="s")
+    chunk = check_integer(fn, "chunk", chunk, ge=1)
+    if not t_end / dt <= _MAX_STEPS:
+        raise ArgumentError(fn, "t_end", f"{t_end:g} s at dt = {dt:g} s is {t_end / dt:.3g} "
+                            f"steps (more than {_MAX_STEPS:.0e}; the record alone would not "
+                            "fit in memory)")
+    n = round(t_end / dt)
     if n < 1:
-        raise ValueError(f"t_end = {t_end} s is shorter than one step dt = {dt} s")
+        raise ArgumentError(fn, "t_end", f"{t_end} s is shorter than one step dt = {dt} s")
     t = np.arange(n) * dt
-    xr = _as_series(setpoint, t, "setpoint")
-    vr = np.gradient(xr, dt) if velocity is None else _as_series(velocity, t, "velocity")
+    xr = _as_series(setpoint, t, "setpoint", bound=plausible_range("m"))
+    vr = np.gradient(xr, dt) if velocity is None else _as_series(velocity, t, "velocity",
+                                                                 bound=plausible_range("m/s"))
     F = _as_series(load_force, t, "load_force")
     dm = drive_model(axis, gains, dt, rigid=rigid)
     if steady_start is None:

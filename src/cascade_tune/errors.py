@@ -13,6 +13,7 @@ class                   exit  meaning
 ``ParameterError``      2     ... a parameter file or value (names ``file: key:``)
 ``GCodeError``          2     ... a G-code program (names ``file:line:column``)
 ``UsageError``          2     ... a command-line argument (names the ``--option``)
+``ArgumentError``       2     ... an argument of a Python function (names it)
 ``OutputError``         2     ... an output path (``--out``) that cannot be written
 ``ProgramError``        2     the program is impossible on a machine (e.g. a rapid in the
                               material), found while running it
@@ -25,8 +26,12 @@ class                   exit  meaning
 
 from __future__ import annotations
 
-__all__ = ["CascadeTuneError", "InputError", "UsageError", "OutputError", "RunError",
-           "StrictWarnings", "CascadeTuneWarning", "EXIT_INPUT", "EXIT_RUN"]
+import math
+import numbers
+
+__all__ = ["CascadeTuneError", "InputError", "UsageError", "ArgumentError", "OutputError",
+           "RunError", "StrictWarnings", "CascadeTuneWarning", "EXIT_INPUT", "EXIT_RUN",
+           "check_number", "check_integer", "check_instance", "check_choice"]
 
 #: Exit status of an input / usage error.
 EXIT_INPUT = 2
@@ -59,6 +64,76 @@ class UsageError(InputError):
     def __init__(self, argument: str, message: str):
         self.argument, self.reason = argument, message
         super().__init__(f"argument {argument}: {message}")
+
+
+class ArgumentError(InputError, TypeError):
+    """An argument of a public Python function is invalid (wrong type, non-finite, out of
+    range); the message starts with the function and the argument, ``simulate_axis: dt: ...``.
+
+    It is both a :class:`ValueError` and a :class:`TypeError`, so that code catching
+    either of the built-in types for a bad argument keeps working.
+
+    Parameters
+    ----------
+    function : str
+    argument : str
+    message : str
+    """
+
+    def __init__(self, function: str, argument: str, message: str):
+        self.function, self.argument, self.reason = function, argument, message
+        super().__init__(f"{function}: {argument}: {message}")
+
+
+def check_number(function: str, argument: str, value, *, gt=None, ge=None, lt=None, le=None,
+                 unit: str = "") -> float:
+    """``value`` as a finite float in the given bounds, else :class:`ArgumentError`.
+
+    A bool or a string is refused (``"1e-4"`` for a step is a mistake, not a number)."""
+    u = f" ({unit})" if unit else ""
+    if isinstance(value, (bool, str, bytes)) or not isinstance(value, numbers.Real):
+        raise ArgumentError(function, argument,
+                            f"must be a number{u}, got {type(value).__name__} {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ArgumentError(function, argument, f"must be a finite number{u}, got {v!r}")
+    for bound, ok, op in ((gt, lambda b: v > b, ">"), (ge, lambda b: v >= b, ">="),
+                          (lt, lambda b: v < b, "<"), (le, lambda b: v <= b, "<=")):
+        if bound is not None and not ok(bound):
+            raise ArgumentError(function, argument, f"must be {op} {bound:g}"
+                                f"{' ' + unit if unit else ''}, got {v!r}")
+    return v
+
+
+def check_integer(function: str, argument: str, value, *, ge=None, le=None) -> int:
+    """``value`` as an int (an integral float is accepted) in ``[ge, le]``."""
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ArgumentError(function, argument,
+                            f"must be an integer, got {type(value).__name__} {value!r}")
+    v = int(value)
+    if ge is not None and v < ge:
+        raise ArgumentError(function, argument, f"must be >= {ge}, got {v}")
+    if le is not None and v > le:
+        raise ArgumentError(function, argument, f"must be <= {le}, got {v}")
+    return v
+
+
+def check_instance(function: str, argument: str, value, types, what: str | None = None):
+    """``value`` if it is an instance of ``types``, else :class:`ArgumentError`."""
+    if not isinstance(value, types):
+        names = what or " or ".join(t.__name__ for t in (types if isinstance(types, tuple)
+                                                          else (types,)))
+        raise ArgumentError(function, argument, f"must be {names}, got {type(value).__name__}")
+    return value
+
+
+def check_choice(function: str, argument: str, value, choices):
+    """``value`` if it is one of ``choices``, else :class:`ArgumentError`."""
+    if not isinstance(value, str) or value not in choices:
+        raise ArgumentError(function, argument, f"must be one of {list(choices)}, got {value!r}")
+    return value
 
 
 class OutputError(InputError):

@@ -32,8 +32,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ._toml import ParameterError, build, field, resolve_data_file
-from .errors import InputError
+from ._toml import ParameterError, build, check_plausible, field, resolve_data_file
+from .errors import ArgumentError, InputError, check_instance, check_number
 from .params import CascadeGains, Machine, load_machine
 from .process import ProcessSetup, load_process_setup
 from .process.toolpath import SetPoints
@@ -148,6 +148,22 @@ class Experiment:
     def with_gains(self, gains: CascadeGains | dict | None = None, **changes) -> Experiment:
         """A copy with other gains: a CascadeGains (both axes), ``{"x": g, ...}``, and/or
         keyword changes for both axes (``kv=...``)."""
+        fn = "Experiment.with_gains"
+        if gains is not None and not isinstance(gains, CascadeGains):
+            check_instance(fn, "gains", gains, dict, "CascadeGains or a dict axis -> CascadeGains")
+            for name, g in gains.items():
+                if name not in self.axes:
+                    raise ArgumentError(fn, "gains", f"no axis {name!r} (axes: "
+                                        f"{', '.join(self.axes)})")
+                check_instance(fn, f"gains[{name!r}]", g, CascadeGains)
+        names = [f.name for f in dataclasses.fields(CascadeGains)]
+        for k in changes:
+            if k not in names:
+                raise ArgumentError(fn, k, f"not a gain (gains: {', '.join(names)})")
+        changes = {k: check_number(fn, k, v) for k, v in changes.items()}
+        gain_fields = {f.name: f for f in dataclasses.fields(CascadeGains)}
+        for k, v in changes.items():  # a user's value, as from a file
+            check_plausible(v, gain_fields[k], None, k)
         axes = dict(self.axes)
         for name, ax in axes.items():
             g = ax.gains
@@ -183,8 +199,11 @@ class Experiment:
         InputError
             If the window is empty, negative, or starts after the end of the program.
         """
-        t0 = self.t_start if t_start is None else float(t_start)
-        t1 = self.t_end if t_end is None else float(t_end)
+        fn = "Experiment.with_window"
+        t0 = self.t_start if t_start is None else check_number(fn, "t_start", t_start, unit="s")
+        t1 = self.t_end if t_end is None else check_number(fn, "t_end", t_end, unit="s")
+        if warmup is not None:
+            warmup = check_number(fn, "warmup", warmup, ge=0, unit="s")
         t_prog = float(self.setpoints.t[-1])
         if not (math.isfinite(t0) and math.isfinite(t1) and 0 <= t0 < t1):
             raise InputError(f"{self.source}: the window {t0:.6g}..{t1:.6g} s is empty, "

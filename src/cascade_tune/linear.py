@@ -59,6 +59,7 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from .errors import ArgumentError, check_instance, check_integer, check_number
 from .params import Axis, CascadeGains, ControllerConfig
 from .plant import (
     NLSYS_OUTPUTS,
@@ -99,6 +100,9 @@ __all__ = [
     "default_omega",
     "CascadeEvaluator",
 ]
+
+#: Highest Padé order linear_model accepts (beyond ~10 the approximant is ill-conditioned).
+_MAX_PADE = 20
 
 PLANT_OUTPUTS = [*NLSYS_OUTPUTS, "a_t"]
 
@@ -187,8 +191,13 @@ def _x0(plant: AxisPlant, operating_point) -> tuple[np.ndarray, bool]:
     if isinstance(operating_point, OperatingPoint):
         op = operating_point
     else:
-        v, F_L = operating_point
-        op = _plant_operating_point(plant, float(v), float(F_L))
+        if isinstance(operating_point, (str, bytes)) or np.ndim(operating_point) != 1 \
+                or len(operating_point) != 2:
+            raise ArgumentError("linear_model", "operating_point",
+                                f"must be an OperatingPoint or (v, F_L), got {operating_point!r}")
+        v, F_L = (check_number("linear_model", f"operating_point[{i}]", w)
+                  for i, w in enumerate(operating_point))
+        op = _plant_operating_point(plant, v, F_L)
     if len(op.x) != plant.n_states:
         raise ValueError(f"operating point has {len(op.x)} states, the plant {plant.n_states} "
                          "(rigid and elastic variants differ)")
@@ -500,11 +509,11 @@ def linear_model(axis: Axis, gains: CascadeGains | None = None, *, rigid: bool =
     -------
     LinearAxis
     """
+    fn = "linear_model"
+    check_instance(fn, "axis", axis, Axis)
     gains = axis.gains if gains is None else gains
-    if not isinstance(gains, CascadeGains):
-        raise TypeError(f"gains must be CascadeGains, got {type(gains).__name__}")
-    if pade_order < 0:
-        raise ValueError(f"pade_order must be >= 0, got {pade_order}")
+    check_instance(fn, "gains", gains, CascadeGains)
+    pade_order = check_integer(fn, "pade_order", pade_order, ge=0, le=_MAX_PADE)
     plant = axis_plant(axis, rigid=rigid)
     x0, friction = _x0(plant, operating_point)
     cfg = axis.control

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -10,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, RunError
+from .errors import ArgumentError, InputError, RunError, check_instance
 from .files import atomic_write
 
 __all__ = ["SimResult", "SimulationDiverged", "load_result"]
@@ -103,12 +104,19 @@ class SimResult:
         InputError
             Naming ``path`` if it is missing, not a file or not a saved result.
         """
+        check_instance("load_result", "path", path, (str, os.PathLike), "a path (str or Path)")
+        if not str(path).strip():
+            raise ArgumentError("load_result", "path", "empty path")
         p = Path(path)
         if not p.is_file():
             raise InputError(f"{p}: " + ("is a directory, not a result file" if p.is_dir()
+                                         else "not a regular file" if p.exists()
                                          else "file not found"))
         try:
-            with np.load(p, allow_pickle=False) as z:
+            z = np.load(p, allow_pickle=False)
+            if not isinstance(z, np.lib.npyio.NpzFile):
+                raise ValueError(f"a single {type(z).__name__}, not a saved result (.npz)")
+            with z:
                 signals = {k[5:]: z[k] for k in z.files if k.startswith("sig__")}
                 return cls(t=z["t"], signals=signals, units=json.loads(str(z["__units__"])),
                            meta=json.loads(str(z["__meta__"])))

@@ -64,6 +64,7 @@ import concurrent.futures as cf
 import dataclasses
 import functools
 import hashlib
+import inspect
 import itertools
 import json
 import math
@@ -83,6 +84,7 @@ from typing import Any
 import numpy as np
 
 from . import paper, signals
+from .errors import ArgumentError, check_choice, check_instance, check_integer, check_number
 from .experiment import Experiment, load_experiment
 from .params import CascadeGains
 from .signals import CARRIER_FMIN_HZ, HILBERT_BAND, carrier_frequency
@@ -498,11 +500,14 @@ def make_variants(*, kv=None, kp=None, ti=None, gains=None) -> list[tuple[list, 
     ValueError, TypeError
         No variants, an empty list, or a malformed ``gains`` entry.
     """
-    grid_axes = [(name, [float(v) for v in _as_list(vals)])
+    # numbers, finite (a value out of range is a failed variant naming the key, as a gain
+    # set that diverges: the other variants still run)
+    grid_axes = [(name, [check_number("sweep", f"{name}[{i}]", v)
+                         for i, v in enumerate(_as_list(vals))])
                  for name, vals in (("kv", kv), ("kp", kp), ("ti", ti)) if vals is not None]
     for name, vals in grid_axes:
         if not vals:
-            raise ValueError(f"{name} is an empty list")
+            raise ArgumentError("sweep", name, "is an empty list")
     grid = [dict(zip([n for n, _ in grid_axes], combo, strict=True))
             for combo in itertools.product(*[v for _, v in grid_axes])] if grid_axes else []
     entries = [_entry(e) for e in _as_list(gains)] if gains is not None else []
@@ -937,6 +942,22 @@ def sweep(
         No variants, or a malformed ``gains`` entry.
     """
     t0 = time.perf_counter()
+    from .cosim import cosimulate
+
+    fn = "sweep"
+    check_instance(fn, "experiment", experiment, (Experiment, str, Path),
+                   "an Experiment, a shipped name or a path")
+    params = inspect.signature(cosimulate).parameters
+    known = set(params) - {"experiment", "gains", "kv", "progress"}
+    open_kw = any(p.kind is p.VAR_KEYWORD for p in params.values())
+    for k in cosim_kwargs:
+        if k not in known and not open_kw:
+            raise ArgumentError(fn, k, f"unknown argument (arguments passed on to cosimulate: "
+                                f"{', '.join(sorted(known))})")
+    if max_workers is not None:
+        max_workers = check_integer(fn, "max_workers", max_workers, ge=1)
+    if mp_context is not None:
+        check_choice(fn, "mp_context", mp_context, mp.get_all_start_methods())
     exp = load_experiment(experiment) if isinstance(experiment, str | Path) else experiment
     variants = make_variants(kv=kv, kp=kp, ti=ti, gains=gains)
     if analyse is None or analyse is True:

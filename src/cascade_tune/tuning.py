@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
-from .errors import RunError
+from .errors import EXIT_INPUT, ArgumentError, RunError, check_instance, check_number
 from .linear import (
     CascadeEvaluator,
     LinearAxis,
@@ -63,6 +63,7 @@ from .linear import (
 )
 from .mechanics import axis_chain, modal_analysis
 from .params import Axis, CascadeGains
+from .plausible import plausible_range
 from .units import kv_to_m_min_mm
 
 __all__ = [
@@ -89,6 +90,26 @@ __all__ = [
 
 class TuningError(RunError, ValueError):
     """A tuning request cannot be met (unreachable target, unstable result, bad input)."""
+
+
+class TuningInputError(TuningError, ArgumentError):
+    """The tuning request itself is invalid (an unknown or out-of-range target, a bad
+    argument): an input error, exit status 2 on the command line. ``argument`` names the
+    argument of :func:`tune` where one is to blame."""
+
+    exit_code = EXIT_INPUT
+
+    def __init__(self, message: str, argument: str | None = None):
+        self.function, self.argument, self.reason = "tune", argument, message
+        Exception.__init__(self, message)
+
+
+def _checked(check, argument, value, **bounds):
+    """``check("tune", argument, value, ...)`` (cascade_tune.errors) as a TuningInputError."""
+    try:
+        return check("tune", argument, value, **bounds)
+    except ArgumentError as e:
+        raise TuningInputError(str(e), argument) from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -340,6 +361,9 @@ def assess(axis: Axis, gains: CascadeGains | None = None, *, f_range=(1.0, 150.0
     A gain set is flagged (``reasons``) when a loop is unstable or a margin is below
     ``min_phase_margin_deg`` / ``min_gain_margin``.
     """
+    min_phase_margin_deg = check_number("assess", "min_phase_margin_deg", min_phase_margin_deg,
+                                        ge=0, lt=90, unit="deg")
+    min_gain_margin = check_number("assess", "min_gain_margin", min_gain_margin, ge=1)
     gains = axis.gains if gains is None else gains
     lin = linear_model(axis, gains) if lin is None else lin
     stab = lin.stability()
@@ -434,7 +458,7 @@ def _current(axis: Axis, current) -> tuple[float, float]:
     try:
         kp_i, ti_i = (float(v) for v in current)
     except (TypeError, ValueError):
-        raise TuningError("current must be 'magnitude_optimum', CascadeGains or "
+        raise TuningInputError("current must be 'magnitude_optimum', CascadeGains or "
                           f"(kp_i, ti_i), got {current!r}") from None
     _positive(kp_i=kp_i, ti_i=ti_i)
     return kp_i, ti_i
@@ -504,38 +528,54 @@ def tune(axis: Axis | Mapping[str, Axis], *, a: float = 2.0, kv: float | str = "
              min_phase_margin_deg=10.0)
     """
     single = isinstance(axis, Axis)
+    _checked(check_instance, "axis", axis, types=(Axis, Mapping),
+             what="an Axis or a mapping name -> Axis")
     axes = {axis.name: axis} if single else dict(axis)
+    a = _checked(check_number, "a", a, lt=100)  # symmetrical optimum: a = 2 .. 4 in practice
+    if not isinstance(kv, str):
+        kv = _checked(check_number, "kv", kv, gt=0, le=plausible_range("1/s")[1], unit="1/s")
+    kv_mechanical_factor = _checked(check_number, "kv_mechanical_factor", kv_mechanical_factor)
+    if isinstance(f_range, (str, bytes)) or np.ndim(f_range) != 1 or len(f_range) != 2:
+        raise TuningInputError(f"tune: f_range: must be (low, high) in Hz, got {f_range!r}",
+                               "f_range")
+    f_range = tuple(_checked(check_number, "f_range", f, unit="Hz") for f in f_range)
+    rtol = _checked(check_number, "rtol", rtol, gt=0, lt=1)
+    min_phase_margin_deg = _checked(check_number, "min_phase_margin_deg", min_phase_margin_deg,
+                                    ge=0, lt=90, unit="deg")
+    min_gain_margin = _checked(check_number, "min_gain_margin", min_gain_margin, ge=1)
     if not axes or not all(isinstance(v, Axis) for v in axes.values()):
-        raise TuningError("tune needs an Axis or a non-empty mapping of Axis objects")
+        raise TuningInputError("tune needs an Axis or a non-empty mapping of Axis objects")
     for k in targets:
         if k not in TARGETS:
-            raise TuningError(f"unknown target '{k}'; targets: {sorted(TARGETS)}")
+            raise TuningInputError(f"unknown target '{k}'; targets: {sorted(TARGETS)}")
     for k, v in targets.items():
         if not (isinstance(v, (int, float)) and math.isfinite(v)):
-            raise TuningError(f"target {k} must be a finite number, got {v!r}")
+            raise TuningInputError(f"target {k} must be a finite number, got {v!r}")
         if TARGETS[k][0] == "log" and not v > 0:
-            raise TuningError(f"target {k} must be > 0, got {v}")
+            raise TuningInputError(f"target {k} must be > 0, got {v}")
         if k.endswith("_deg") and not 0 < v < 90:
-            raise TuningError(f"target {k} must lie in (0, 90) deg, got {v}")
+            raise TuningInputError(f"target {k} must lie in (0, 90) deg, got {v}")
         if k.endswith("_ms") and not v >= 1:
-            raise TuningError(f"target {k} must be >= 1 (Ms = max |S| >= 1), got {v}")
+            raise TuningInputError(f"target {k} must be >= 1 (Ms = max |S| >= 1), got {v}")
         if k == "damping" and not 0 < v < 1:
-            raise TuningError(f"target damping must lie in (0, 1) (a complex pole pair), got {v}")
+            raise TuningInputError("target damping must lie in (0, 1) (a complex pole pair), "
+                                   f"got {v}")
     if not a > 1:
-        raise TuningError(f"symmetrical optimum needs a > 1, got a = {a}")
+        raise TuningInputError(f"symmetrical optimum needs a > 1, got a = {a}")
     if isinstance(kv, str):
         if kv != "aperiodic":
-            raise TuningError(f"kv must be a number or 'aperiodic', got {kv!r}")
+            raise TuningInputError(f"kv must be a number or 'aperiodic', got {kv!r}")
     else:
         _positive(kv=kv)
     if not 0 < kv_mechanical_factor <= 1:
-        raise TuningError(f"kv_mechanical_factor must lie in (0, 1], got {kv_mechanical_factor}")
+        raise TuningInputError("kv_mechanical_factor must lie in (0, 1], got "
+                               f"{kv_mechanical_factor}")
     lo, hi = f_range
     if not 0 < lo < hi:
-        raise TuningError(f"f_range must be 0 < low < high, got {f_range}")
+        raise TuningInputError(f"f_range must be 0 < low < high, got {f_range}")
     for k in ("resonance_hz", "pole_hz"):
         if k in targets and not lo < targets[k] < hi:
-            raise TuningError(f"target {k}={targets[k]} outside the search band "
+            raise TuningInputError(f"target {k}={targets[k]} outside the search band "
                               f"f_range={f_range}")
     st = {n: _Axis(ax, *_current(ax, current), f_range) for n, ax in axes.items()}
     numeric = bool(set(targets) - {"resonance_hz"})

@@ -58,7 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import ArgumentError, InputError, check_choice, check_number
 from ..files import read_text
 
 __all__ = ["GCodeError", "Segment", "Program", "parse_gcode", "read_gcode"]
@@ -459,8 +459,13 @@ def parse_gcode(
     src = source or "<string>"
     if not isinstance(text, str):
         raise GCodeError(f"program text must be a str, got {type(text).__name__}", 1, 0, src)
-    if units not in ("mm", "inch"):
-        raise ValueError(f"units must be 'mm' or 'inch', got {units!r}")
+    check_choice("parse_gcode", "units", units, ("mm", "inch"))
+    if isinstance(initial_position, (str, bytes)) or np.ndim(initial_position) != 1 \
+            or len(initial_position) != 3:
+        raise ArgumentError("parse_gcode", "initial_position",
+                            f"must be (x, y, z), got {initial_position!r}")
+    initial_position = [check_number("parse_gcode", f"initial_position[{i}]", v)
+                        for i, v in enumerate(initial_position)]
     if text.startswith("\ufeff"):  # UTF-8 byte-order mark (Windows CAM output)
         text = text[1:]
     st = _State(units=units, pos=[float(v) for v in initial_position])

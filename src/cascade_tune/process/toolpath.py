@@ -51,6 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError, check_number
 from .gcode import Program
 
 __all__ = ["SetPoints", "SegmentSpan", "paper_setpoints", "fixed_step_setpoints", "PROFILES"]
@@ -175,7 +176,7 @@ class SetPoints:
         n = len(self)
         start, stop, _ = slice(start, stop).indices(n)
         if stop - start < 1:
-            raise ValueError("empty slice")
+            raise InputError("empty slice")
         arrays = {k: getattr(self, k)[start:stop] for k in (
             "t", "x", "y", "z", "vx", "vy", "vz", "feed", "spindle_speed", "spindle_dir",
             "psi", "cutting", "segment")}
@@ -265,17 +266,17 @@ def _plan(program: Program, rapid_rate: float, profile: str, a_max: float | None
           j_max: float | None, corner_deg: float) -> _Plan:
     segs = program.segments
     if not segs:
-        raise ValueError(f"{program.source}: the program has no motion")
+        raise InputError(f"{program.source}: the program has no motion")
     if profile not in PROFILES:
-        raise ValueError(f"profile must be one of {PROFILES}, got {profile!r}")
+        raise InputError(f"profile must be one of {PROFILES}, got {profile!r}")
     if not rapid_rate > 0:
-        raise ValueError(f"rapid_rate must be > 0 m/s, got {rapid_rate!r}")
+        raise InputError(f"rapid_rate must be > 0 m/s, got {rapid_rate!r}")
     m = len(segs)
     L = np.array([s.length for s in segs])
     vmax = np.array([s.feed if s.is_feed else rapid_rate for s in segs])
     for s, v in zip(segs, vmax, strict=True):
         if not v > 0:
-            raise ValueError(f"{program.source}:{s.line}: feed move with zero feed rate")
+            raise InputError(f"{program.source}:{s.line}: feed move with zero feed rate")
     s_start = np.concatenate([[0.0], np.cumsum(L)])
     phases: list[tuple[float, float, float]] = []  # (duration, v0, a)
     seg_first_phase = np.zeros(m + 1, dtype=int)
@@ -287,10 +288,10 @@ def _plan(program: Program, rapid_rate: float, profile: str, a_max: float | None
         seg_first_phase[m] = len(phases)
     else:
         if a_max is None or not a_max > 0:
-            raise ValueError(f"profile {profile!r} needs a_max > 0 (m/s^2)")
+            raise InputError(f"profile {profile!r} needs a_max > 0 (m/s^2)")
         if profile == "jerk":
             if j_max is None or not j_max > 0:
-                raise ValueError("profile 'jerk' needs j_max > 0 (m/s^3)")
+                raise InputError("profile 'jerk' needs j_max > 0 (m/s^3)")
             T_j = 2.0 * a_max / j_max
         a = a_max
         for k, s in enumerate(segs):
@@ -412,11 +413,11 @@ def _sample(program: Program, plan: _Plan, t: np.ndarray, seg_of_sample: np.ndar
 
 
 def _check(dt, t_total, program):
-    if not (dt > 0 and math.isfinite(dt)):
-        raise ValueError(f"dt must be > 0 s, got {dt!r}")
-    if t_total / dt > _MAX_SAMPLES:
-        raise ValueError(f"{program.source}: {t_total:.4g} s of motion at dt = {dt:g} s is "
-                         f"more than {_MAX_SAMPLES:,} samples")
+    dt = check_number("setpoints", "dt", dt, gt=0, unit="s")
+    if not t_total / dt <= _MAX_SAMPLES:
+        raise InputError(f"{program.source}: {t_total:.4g} s of motion at dt = {dt:g} s is "
+                         f"more than {_MAX_SAMPLES:,} samples (a feed rate far too low, or a "
+                         "move far too long?)")
 
 
 def paper_setpoints(
