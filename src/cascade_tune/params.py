@@ -78,7 +78,8 @@ class PMSM(_Validated):
     L_d: float = field(unit="H", gt=0, doc="d-axis inductance")
     L_q: float = field(unit="H", gt=0, doc="q-axis inductance")
     psi_pm: float = field(unit="V s", gt=0, doc="permanent-magnet flux linkage (amplitude)")
-    pole_pairs: int = field(unit="-", ge=1, doc="number of pole pairs p (theta_e = p theta_m)")
+    pole_pairs: int = field(unit="-", ge=1, kind="count",
+                             doc="number of pole pairs p (theta_e = p theta_m)")
     J: float = field(unit="kg m^2", gt=0, doc="rotor moment of inertia")
     B: float = field(unit="N m s/rad", ge=0, default=0.0, doc="rotor viscous friction")
 
@@ -110,7 +111,8 @@ class BallScrew(_Validated):
     length: float = field(unit="m", gt=0, doc="effective torsional length")
     shear_modulus: float = field(unit="Pa", gt=0, default=81e9, doc="shear modulus G")
     density: float = field(unit="kg/m^3", gt=0, default=7850.0, doc="density rho")
-    efficiency: float = field(unit="-", gt=0, le=1, default=0.9, doc="efficiency eta (eq. 15)")
+    efficiency: float = field(unit="-", gt=0, le=1, default=0.9, kind="efficiency",
+                               doc="efficiency eta (eq. 15)")
     preload_torque: float = field(unit="N m", ge=0, default=0.0, doc="nut preload torque M_P")
     bearing_torque: float = field(unit="N m", ge=0, default=0.0, doc="bearing/seal torque M_F")
     zeta: float = field(unit="-", ge=0, lt=1, default=0.0, doc="damping ratio of the element")
@@ -146,7 +148,8 @@ class Table(_Validated):
     """The moved mass of the axis (table, saddle, ...) on linear guides."""
 
     mass: float = field(unit="kg", gt=0, doc="moved mass m")
-    mu: float = field(unit="-", ge=0, default=0.0, doc="guide friction coefficient (eq. 16)")
+    mu: float = field(unit="-", ge=0, default=0.0, kind="friction coefficient",
+                       doc="guide friction coefficient (eq. 16)")
     viscous: float = field(unit="N s/m", ge=0, default=0.0, doc="viscous guide friction")
     v_friction: float = field(
         unit="m/s", gt=0, default=1e-4, doc="velocity scale of the regularised Coulomb sign"
@@ -199,7 +202,8 @@ class ControllerConfig(_Validated):
     T_speed: float = field(unit="s", gt=0, default=1e-4, doc="speed-loop sample period")
     T_position: float = field(unit="s", gt=0, default=4e-4, doc="position-loop sample period")
     delay_samples: int = field(
-        unit="-", ge=0, default=1, doc="computation delay of the current loop, samples"
+        unit="-", ge=0, le=4, default=1,  # le: drive.MAX_DELAY
+        doc="computation delay of the current loop, samples"
     )
     T_speed_filter: float = field(
         unit="s", ge=0, default=0.0, doc="first-order speed measurement filter (0: none)"
@@ -305,6 +309,22 @@ def _deep_merge(base: Mapping, over: Mapping) -> dict:
     return out
 
 
+def _check_same_shape(defaults: Mapping, over: Mapping, file, dkey: str, okey: str) -> None:
+    """A table in one of ``[defaults]`` / ``[axes.<name>]`` is a table in the other too
+    (else the merge would silently drop one side, e.g. ``[[defaults.table]]``)."""
+    for k, v in over.items():
+        if k not in defaults:
+            continue
+        d = defaults[k]
+        if isinstance(d, Mapping) and isinstance(v, Mapping):
+            _check_same_shape(d, v, file, f"{dkey}.{k}", f"{okey}.{k}")
+        elif isinstance(d, Mapping) != isinstance(v, Mapping):
+            bad, good = (f"{dkey}.{k}", f"{okey}.{k}") if isinstance(v, Mapping) \
+                else (f"{okey}.{k}", f"{dkey}.{k}")
+            raise ParameterError(file, bad, f"must be a table, as {good} is (got "
+                                 f"{type(d if bad.startswith(dkey) else v).__name__})")
+
+
 def _has_path(d: Mapping, parts: list[str]) -> bool:
     for p in parts:
         if not isinstance(d, Mapping) or p not in d:
@@ -319,7 +339,11 @@ def machine_from_dict(data: Mapping[str, Any], file: str | Path | None = None) -
     name = data.get("name")
     if not isinstance(name, str):
         raise ParameterError(file, "name", "missing required key (a string)")
+    if not isinstance(data.get("description", ""), str):
+        raise ParameterError(file, "description", "must be a string")
     defaults = data.get("defaults", {})
+    if not isinstance(defaults, Mapping):
+        raise ParameterError(file, "defaults", f"must be a table, got {type(defaults).__name__}")
     axes_data = data.get("axes")
     if not isinstance(axes_data, Mapping) or not axes_data:
         raise ParameterError(file, "axes", "missing: give at least one [axes.<name>] table")
@@ -327,6 +351,7 @@ def machine_from_dict(data: Mapping[str, Any], file: str | Path | None = None) -
     for axis_name, axis_data in axes_data.items():
         if not isinstance(axis_data, Mapping):
             raise ParameterError(file, f"axes.{axis_name}", "must be a table")
+        _check_same_shape(defaults, axis_data, file, "defaults", f"axes.{axis_name}")
         merged = _deep_merge(defaults, axis_data)
         try:
             axes[axis_name] = build(Axis, {"name": axis_name, **merged}, file, f"axes.{axis_name}.")

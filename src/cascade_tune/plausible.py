@@ -44,6 +44,11 @@ PLAUSIBLE: dict[str, tuple[float, float, str, str]] = {
     "um": (1e-3, 1e4, "um", "runout"),
     "tool diameter": (0.1, 1000.0, "mm", "cutter diameter"),
     "depth of cut": (1e-3, 100.0, "mm", "axial depth of cut a_p"),
+    "deg": (1e-3, 360.0, "deg", "angle"),
+    "count": (1, 200, "-", "count (pole pairs, cutting edges)"),
+    "efficiency": (0.1, 1.0, "-", "efficiency (ball screw)"),
+    "friction coefficient": (1e-4, 1.0, "-", "friction coefficient"),
+    "correction factor": (1e-2, 100.0, "-", "correction factor (Kienzle)"),
 }
 
 

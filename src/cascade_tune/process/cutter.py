@@ -54,7 +54,7 @@ class Cutter:
     """
 
     diameter: float = field(unit="m", gt=0, doc="cutting diameter D")
-    teeth: int = field(unit="-", ge=1, doc="number of cutting edges Z")
+    teeth: int = field(unit="-", ge=1, kind="count", doc="number of cutting edges Z")
     pitch_deg: tuple[float, ...] | None = field(
         unit="deg", default=None, doc="pitch angles (default even)"
     )

@@ -82,12 +82,18 @@ class Kienzle:
 
     kc11_N_mm2: float = field(unit="N/mm^2", gt=0, doc="specific cutting force k_c1.1")
     mc: float = field(unit="-", ge=0, lt=1, doc="Kienzle exponent m_c")
-    K_gamma: float = field(unit="-", gt=0, default=1.0, doc="rake angle correction")
-    C_v: float = field(unit="-", gt=0, default=1.0, doc="cutting speed correction")
-    K_st: float = field(unit="-", gt=0, default=1.0, doc="chip upsetting correction")
-    K_ver: float = field(unit="-", gt=0, default=1.0, doc="tool wear correction")
-    K_ss: float = field(unit="-", gt=0, default=1.0, doc="cutting material correction")
-    K_kss: float = field(unit="-", gt=0, default=1.0, doc="cooling lubricant correction")
+    K_gamma: float = field(unit="-", gt=0, default=1.0, kind="correction factor",
+                   doc="rake angle correction")
+    C_v: float = field(unit="-", gt=0, default=1.0, kind="correction factor",
+                   doc="cutting speed correction")
+    K_st: float = field(unit="-", gt=0, default=1.0, kind="correction factor",
+                   doc="chip upsetting correction")
+    K_ver: float = field(unit="-", gt=0, default=1.0, kind="correction factor",
+                   doc="tool wear correction")
+    K_ss: float = field(unit="-", gt=0, default=1.0, kind="correction factor",
+                   doc="cutting material correction")
+    K_kss: float = field(unit="-", gt=0, default=1.0, kind="correction factor",
+                   doc="cooling lubricant correction")
     kn11_N_mm2: float | None = field(
         unit="N/mm^2", gt=0, default=None, doc="specific cutting normal force k_n1.1 ('full')"
     )

@@ -83,7 +83,7 @@ class _WorkpieceSpec:
 @dataclass(frozen=True)
 class _CutterSpec:
     diameter_mm: float = field(unit="mm", gt=0, kind="tool diameter", doc="cutting diameter")
-    teeth: int = field(unit="-", ge=1, doc="number of cutting edges")
+    teeth: int = field(unit="-", ge=1, kind="count", doc="number of cutting edges")
     kappa_deg: float = field(unit="deg", gt=0, le=90, default=90.0, doc="entering angle")
     pitch_deg: tuple[float, ...] | None = field(unit="deg", default=None, doc="pitch angles")
     runout_um: tuple[float, ...] | None = field(unit="um", default=None, doc="radial runout")
@@ -175,7 +175,7 @@ def _workpiece(spec: _WorkpieceSpec, file) -> Workpiece:
             for k in ("width_mm", "height_mm"):
                 if getattr(spec, k) is None:
                     raise ParameterError(file, pre + k, "missing required key for a rectangle")
-            c = spec.center_mm or (0.0, 0.0)
+            c = (0.0, 0.0) if spec.center_mm is None else spec.center_mm
             if len(c) != 2:
                 raise ParameterError(file, pre + "center_mm", f"needs [x, y], got {list(c)}")
             if spec.polygon_mm is not None:
@@ -194,6 +194,11 @@ def _workpiece(spec: _WorkpieceSpec, file) -> Workpiece:
             if len(v) != 2:
                 raise ParameterError(file, f"{pre}polygon_mm[{i}]", f"needs [x, y], got {list(v)}")
             pts.append((v[0] * mm, v[1] * mm))
+        for i, h in enumerate(spec.holes_mm or ()):
+            for j, v in enumerate(h):
+                if len(v) != 2:
+                    raise ParameterError(file, f"{pre}holes_mm[{i}][{j}]",
+                                         f"needs [x, y], got {list(v)}")
         holes = [[(a * mm, b * mm) for a, b in h] for h in (spec.holes_mm or ())]
         if spec.angle_deg:
             poly = shapely.affinity.rotate(Polygon(pts, holes), spec.angle_deg,
