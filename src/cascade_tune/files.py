@@ -87,7 +87,19 @@ def resolve_input(value: str | Path, kind: str, suffix: str = ".toml", *,
     def fail(msg: str):
         raise (error(msg) if error else InputError(f"{value}: {msg}"))
 
+    if not isinstance(value, (str, os.PathLike)):
+        fail(f"must be a file name or a path, got {type(value).__name__} {value!r}")
     s = str(value)
+    if "\x00" in s:
+        fail("a file name cannot contain a NUL character")
+    try:
+        return _resolve(s, kind, suffix, base, fail)
+    except OSError as e:  # e.g. a name too long for the file system, a symlink loop
+        fail(f"cannot use this path: {e.strerror or e}")
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _resolve(s: str, kind: str, suffix: str, base: Path | None, fail) -> Path:
     if not s.strip():
         fail(f"empty file name (a path, or one of the shipped {kind}: "
              f"{', '.join(shipped_names(kind, suffix))})")
@@ -104,6 +116,8 @@ def resolve_input(value: str | Path, kind: str, suffix: str = ".toml", *,
     if p.is_dir():
         fail(f"is a directory, not a {suffix or 'file'} file" if str(p) == s
              else f"{p} is a directory, not a {suffix or 'file'} file")
+    if p.exists() and not p.is_file():
+        fail(f"{p} is not a regular file (a device, a socket or a pipe)")
     if not p.is_file():
         hint = ""
         if Path(s).stem in shipped_names(kind, suffix):
@@ -216,8 +230,19 @@ def _out_path(path: str | Path, argument: str) -> Path:
     if not s.strip():
         raise OutputError(f"argument {argument}: empty path")
     p = Path(s).expanduser()
-    if p.exists() and not p.is_dir():
-        raise OutputError(f"argument {argument}: {p} exists and is not a folder")
+    try:
+        if p.is_symlink() and not p.exists():
+            raise OutputError(f"argument {argument}: {p} is a broken symbolic link "
+                              "(or a loop of links)")
+        if p.exists() and not p.is_dir():
+            raise OutputError(f"argument {argument}: {p} exists and is not a folder")
+        p.resolve()  # a loop of links further up
+        if len(p.name.encode()) > 200:  # room for the staging name .<name>.tmp-XXXXXXXX
+            raise OSError(36, "File name too long")
+    except (OSError, RuntimeError) as e:  # name too long, loop of symbolic links, ...
+        raise OutputError(f"argument {argument}: cannot use {str(p)[:80]}"
+                          f"{'...' if len(str(p)) > 80 else ''}: "
+                          f"{getattr(e, 'strerror', None) or e}") from None
     return p
 
 
@@ -235,7 +260,8 @@ class OutputDir:
 
     Use as a context manager: write into :attr:`path` (the staging folder); on a normal
     exit it replaces :attr:`final`; on an exception (also Ctrl-C) the staging folder is
-    removed, :attr:`final` is untouched and the exception carries a note saying so.
+    removed, :attr:`final` is untouched and the exception carries a note saying so -- except
+    a broken pipe (stdout closed after the report began: the files are all written).
 
     Raises
     ------
@@ -246,7 +272,12 @@ class OutputDir:
     def __init__(self, path: str | Path, argument: str = "--out"):
         self.final = f = _out_path(path, argument)
         self.argument = argument
-        if f.is_dir() and any(f.iterdir()) and not (f / MARKER).is_file():
+        try:
+            foreign = f.is_dir() and any(f.iterdir()) and not (f / MARKER).is_file()
+        except OSError as e:  # e.g. a folder without read permission
+            raise OutputError(f"argument {argument}: cannot read {f}: "
+                              f"{e.strerror or e}") from None
+        if foreign:
             raise OutputError(f"argument {argument}: {f} is a non-empty folder that "
                               f"cascade-tune did not write (no {MARKER} in it); it would be "
                               "replaced as a whole: give a new or empty folder")
@@ -290,7 +321,9 @@ class OutputDir:
         return self
 
     def __exit__(self, etype, exc, tb) -> None:
-        if exc is None:
+        if exc is None or isinstance(exc, BrokenPipeError):
+            # a broken pipe is the reader of stdout gone (``--json | head``): the commands
+            # print their report after writing every file, so the results are complete
             self.commit()
             return
         self.discard()
