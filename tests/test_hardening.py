@@ -325,7 +325,7 @@ BAD_ARGV = [
     (["simulate", "--t-start", "100"], 2, "--t-start"),
     (["simulate", "--t-end", "1e9"], 2, "not within the program"),
     (["simulate", "--kv", "1e5"], 2, "K_v must be"),
-    (["simulate", "--kv", "nan"], 2, "K_v must be"),
+    (["simulate", "--kv", "nan"], 2, "argument --kv: must be a finite number"),
     (["simulate", "--duration", "inf"], 2, "--duration"),
     (["simulate", "--quick", "--out", ""], 2, "empty path"),
     (["sweep", "--duration", "0.1"], 2, "give the values to sweep"),

@@ -21,7 +21,7 @@ import importlib
 import os
 import sys
 
-from .errors import CascadeTuneError, StrictWarnings
+from .errors import CascadeTuneError, StrictWarnings, UsageError
 
 #: Environment variable that shows tracebacks of expected errors (as ``--debug``).
 DEBUG_ENV = "CASCADE_TUNE_DEBUG"
@@ -37,6 +37,15 @@ COMMANDS = {
 }
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's own usage errors (a missing value, ``--workers x``, a value refused by a
+    ``type=`` check) take the one error path too: ``cascade-tune: error: ...``, status 2."""
+
+    def error(self, message):
+        raise UsageError(self.prog.removeprefix("cascade-tune").strip() or "cascade-tune",
+                         f"{message} (see {self.prog} --help)")
+
+
 def _common_options(p, suppress: bool) -> None:
     """``--debug`` and ``--strict``, accepted before and after the command name."""
     d = {"default": argparse.SUPPRESS} if suppress else {"default": False}
@@ -47,7 +56,7 @@ def _common_options(p, suppress: bool) -> None:
 
 
 def build_parser(argv_command: str | None = None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="cascade-tune",
         description="Design and simulation of cascade-controlled CNC feed drives and milling.",
         epilog="Exit status: 0 success, 1 the run failed (or warnings with --strict), 2 bad "
@@ -86,11 +95,20 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = next((a for a in argv if not a.startswith("-")), None)
     parser = build_parser(command if command in COMMANDS else None)
-    args = parser.parse_args(argv)
-    debug = args.debug or os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    env_debug = os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    try:
+        args = parser.parse_args(argv)
+    except UsageError as e:
+        if env_debug or "--debug" in argv:
+            raise
+        print(f"cascade-tune: error: {e.reason}", file=sys.stderr)
+        return e.exit_code
+    debug = args.debug or env_debug
     if getattr(args, "_run", None) is None:
         if args.command:
-            parser.error(f"'{args.command}' is not available in this build")
+            print(f"cascade-tune: error: '{args.command}' is not available in this build",
+                  file=sys.stderr)
+            return 2
         parser.print_help()
         return 2
     args._warnings = []

@@ -2,8 +2,33 @@
 
 from __future__ import annotations
 
+import argparse
 import json
+import math
 import sys
+
+
+def number(text: str) -> float:
+    """``type=`` of every numeric option: a finite float (``nan``, ``inf`` and ``1e400``
+    are usage errors, exit status 2, before any work)."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text!r}")
+    return v
+
+
+def count(text: str) -> int:
+    """``type=`` of a count option (``--workers``): an integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return v
 
 
 def emit_json(obj) -> None:

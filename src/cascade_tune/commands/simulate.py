@@ -51,7 +51,7 @@ from ..outputs import (
     write_figures,
     write_kv_figures,
 )
-from . import emit_json, stage, warn
+from . import count, emit_json, number, stage, warn
 
 #: ``--quick``: analysed window, s.
 QUICK_DURATION = 0.3
@@ -63,17 +63,17 @@ def add_run_arguments(p, *, sweep: bool = False) -> None:
     """Arguments shared by ``simulate`` and ``sweep``."""
     p.add_argument("experiment", nargs="?", default="paper_2022",
                    help="experiment TOML file or shipped name (default: paper_2022)")
-    p.add_argument("--kv", type=float, nargs="+", default=[], metavar="KV",
+    p.add_argument("--kv", type=number, nargs="+", default=[], metavar="KV",
                    help="position loop gain K_v of both axes, 1/s" +
                    (" (several: a sweep)" if not sweep else " (values of the sweep)"))
-    p.add_argument("--kv-m-min-mm", type=float, nargs="+", default=[], metavar="KV",
+    p.add_argument("--kv-m-min-mm", type=number, nargs="+", default=[], metavar="KV",
                    help="K_v in (m/min)/mm (1 (m/min)/mm = 16.67 1/s)")
-    p.add_argument("--t-start", type=float, default=None, metavar="S",
+    p.add_argument("--t-start", type=number, default=None, metavar="S",
                    help="start of the analysed window, program time s (default: section A)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--t-end", type=float, default=None, metavar="S",
+    g.add_argument("--t-end", type=number, default=None, metavar="S",
                    help="end of the analysed window, program time s (default: end of C)")
-    g.add_argument("--duration", type=float, default=None, metavar="S",
+    g.add_argument("--duration", type=number, default=None, metavar="S",
                    help="analysed window of S seconds from the start")
     g.add_argument("--quick", action="store_true",
                    help=f"a short run: --duration {QUICK_DURATION}")
@@ -81,7 +81,7 @@ def add_run_arguments(p, *, sweep: bool = False) -> None:
                    help="section summarised (default: A; the whole window if absent)")
     p.add_argument("--out", default=None, metavar="DIR", help="write results and figures here")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--workers", type=count, default=None, metavar="N",
                    help="parallel workers for several variants (default: CPU count)")
     p.add_argument("--progress", choices=("auto", "on", "off"), default="auto",
                    help="progress bar on stderr (auto: only on a terminal)")

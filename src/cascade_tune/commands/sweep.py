@@ -27,6 +27,7 @@ from __future__ import annotations
 from ..errors import UsageError
 from ..files import output_dir
 from ..outputs import write_kv_figures
+from . import number
 from .simulate import (
     add_run_arguments,
     analyser,
@@ -40,9 +41,9 @@ from .simulate import (
 
 def add_parser(p) -> None:
     add_run_arguments(p, sweep=True)
-    p.add_argument("--kp", type=float, nargs="+", default=None, metavar="KP",
+    p.add_argument("--kp", type=number, nargs="+", default=None, metavar="KP",
                    help="speed controller gain K_p of both axes, N m s/rad")
-    p.add_argument("--ti", type=float, nargs="+", default=None, metavar="TI",
+    p.add_argument("--ti", type=number, nargs="+", default=None, metavar="TI",
                    help="speed controller integral time T_i of both axes, s")
     p.add_argument("--save-results", action="store_true",
                    help="with --out: also write every variant's result.npz")

@@ -27,7 +27,7 @@ reasons, when a loop is unstable or a margin is below the floor (default PM 20 d
 
 from __future__ import annotations
 
-from . import emit_json, select_axes
+from . import emit_json, number, select_axes
 
 
 def add_parser(p) -> None:
@@ -37,20 +37,20 @@ def add_parser(p) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--retune", action="store_true",
                    help="run tune(axes, resonance_hz=..., a=...) instead of reading the gains")
-    p.add_argument("--resonance-hz", type=float, default=None,
+    p.add_argument("--resonance-hz", type=number, default=None,
                    help="with --retune: compliance-peak target, Hz (default 19.4, the paper's; "
                         "none with --pole-hz)")
-    p.add_argument("--damping", type=float, default=None,
+    p.add_argument("--damping", type=number, default=None,
                    help="retune for this damping ratio of the resonant closed-loop pole pair "
                         "(e.g. 0.1: a lightly damped resonance; implies --retune)")
-    p.add_argument("--pole-hz", type=float, default=None,
+    p.add_argument("--pole-hz", type=number, default=None,
                    help="retune for this natural frequency of the resonant pole pair, Hz "
                         "(implies --retune)")
-    p.add_argument("--min-phase-margin", type=float, default=20.0,
+    p.add_argument("--min-phase-margin", type=number, default=20.0,
                    help="phase-margin floor of speed and position loop, deg (default 20)")
-    p.add_argument("--min-gain-margin", type=float, default=1.5,
+    p.add_argument("--min-gain-margin", type=number, default=1.5,
                    help="gain-margin floor of speed and position loop (default 1.5)")
-    p.add_argument("-a", type=float, default=None,
+    p.add_argument("-a", type=number, default=None,
                    help="with --retune: symmetrical-optimum parameter a (default 2)")
 
 
@@ -89,9 +89,8 @@ def _fmt(v, spec):
 
 
 def run(args) -> int:
-    from ..errors import UsageError
+    from ..errors import ArgumentError, UsageError
     from ..params import load_machine
-    from ..tuning import TuningError
 
     retune = args.retune or args.damping is not None or args.pole_hz is not None
     for opt, v in (("--resonance-hz", args.resonance_hz), ("-a", args.a)):
@@ -108,11 +107,12 @@ def run(args) -> int:
                           args.resonance_hz, args.a, damping=args.damping, pole_hz=args.pole_hz,
                           min_phase_margin_deg=args.min_phase_margin,
                           min_gain_margin=args.min_gain_margin)
-    except TuningError as e:
-        import sys
-
-        print(f"cascade-tune tune: error: {e}", file=sys.stderr)
-        return 1
+    except ArgumentError as e:  # a floor refused by assess/tune: name the option
+        opt = {"min_phase_margin_deg": "--min-phase-margin",
+               "min_gain_margin": "--min-gain-margin"}.get(e.argument)
+        if opt is None:
+            raise
+        raise UsageError(opt, e.reason) from None
     if args.json:
         emit_json(rep)
         return 0 if rep["stable"] else 1
