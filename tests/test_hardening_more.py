@@ -137,6 +137,18 @@ def test_a_bad_tuning_request_is_still_a_tuning_error(axis):
     assert e.value.exit_code == 2 and e.value.argument == "kv"
 
 
+@pytest.mark.parametrize("old, new, key, msg", [
+    ("S796", "S100000", "process.dt", "above the Nyquist frequency"),   # was exit 0, f_t 8.3 kHz
+    ("S796", "S0.01", "process.gcode", "exceeds the cutter radius"),    # was exit 0, f_z 8 m
+])
+def test_spindle_speeds_the_model_cannot_sample(tmp_path, old, new, key, msg):
+    (tmp_path / "g.ngc").write_text(NGC_TEXT.replace(old, new))
+    (tmp_path / "e.toml").write_text(EXP_TEXT.replace('gcode = "paper_2022"', 'gcode = "g.ngc"'))
+    with pytest.raises(cst.ParameterError, match=msg) as e:
+        cst.load_experiment(tmp_path / "e.toml")
+    assert e.value.key == key and "g.ngc:32" in str(e.value)  # N40, the first feed move
+
+
 def test_a_feed_so_low_the_program_never_ends_is_an_input_error(tmp_path):
     # F0.000001: 1e9 s of motion -- was a bare ValueError from the set-point generator
     (tmp_path / "g.ngc").write_text(NGC_TEXT.replace("F398  (entry", "F0.000001  (entry"))

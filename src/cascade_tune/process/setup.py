@@ -41,6 +41,7 @@ error.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from dataclasses import field as dc_field
 from pathlib import Path
@@ -213,6 +214,36 @@ def _workpiece(spec: _WorkpieceSpec, file) -> Workpiece:
         raise ParameterError(file, pre + "polygon_mm", f"invalid geometry: {e}") from None
 
 
+def _check_sampling(program, cutter: Cutter, dt: float, file, gpath) -> None:
+    """Spindle speed and feed of every feed move against the step and the cutter.
+
+    * The tooth-passing frequency ``f_t = n Z`` (n in rev/s) must lie below the Nyquist
+      frequency ``1 / (2 dt)`` of the fixed step: above it each step turns the tool by more
+      than half a tooth pitch and the point-sampled tooth force is pure alias
+      (docs/model.md §5.4).
+    * The feed per tooth ``f_z = v_f / (n Z)`` must stay below the cutter radius: beyond it
+      a tooth does not meet the path of the previous one, no chip of the Kienzle model
+      (h = f_z sin(phi)) exists -- a spindle speed far too low for the feed (S0.01).
+    """
+    for sg in program.segments:
+        if sg.kind == "rapid" or sg.spindle_speed <= 0:
+            continue
+        n = sg.spindle_speed / (2.0 * math.pi)  # rev/s
+        f_t = n * cutter.teeth
+        where = f"{gpath.name}:{sg.line}"
+        if f_t * dt > 0.5:
+            raise ParameterError(file, "process.dt", f"{where}: tooth-passing frequency "
+                                 f"{f_t:.4g} Hz (S{n * 60:g}, {cutter.teeth} teeth) is above "
+                                 f"the Nyquist frequency 1/(2 dt) = {0.5 / dt:.4g} Hz of "
+                                 f"dt = {dt:g} s: use dt <= {0.5 / f_t:.3g} s")
+        f_z = sg.feed / f_t
+        if f_z > cutter.diameter / 2:
+            raise ParameterError(file, "process.gcode", f"{where}: feed per tooth f_z = "
+                                 f"{f_z * 1e3:.4g} mm exceeds the cutter radius "
+                                 f"{cutter.diameter * 500:g} mm (S{n * 60:g} is far too "
+                                 "slow for the feed)")
+
+
 def load_process_setup(path: str | Path = "paper_2022") -> ProcessSetup:
     """Read the ``[process]`` tables of an experiment file, strictly.
 
@@ -263,6 +294,7 @@ def load_process_setup(path: str | Path = "paper_2022") -> ProcessSetup:
     except ParameterError as e:
         key = {"runout": "runout_um", "diameter": "diameter_mm"}.get(e.key, e.key)
         raise ParameterError(p, "process.cutter." + key, e.reason) from None
+    _check_sampling(program, cutter, spec.dt, p, gpath)
     for label, n in spec.sections.items():
         if not program.segments_of_n(n):
             raise ParameterError(p, f"process.sections.{label}",
