@@ -83,6 +83,7 @@ __all__ = [
     "lag_ss",
     "ss_frequency_response",
     "lft_delays",
+    "lft",
     "Margins",
     "Resonance",
     "loop_margins",
@@ -305,13 +306,23 @@ def lft_delays(H: np.ndarray, n_out: int, n_in: int, delays: Sequence[float],
         return H
     w = np.asarray(omega, float)
     Dl = np.exp(-1j * w[:, None] * np.asarray(delays, float)[None, :])  # (n_f, k)
+    return lft(H, n_out, n_in, Dl[:, :, None] * np.eye(k))
+
+
+def lft(H: np.ndarray, n_out: int, n_in: int, Delta: np.ndarray) -> np.ndarray:
+    """Upper LFT on a grid, ``H11 + H12 Delta (I - H22 Delta)^-1 H21`` (Skogestad &
+    Postlethwaite, Sect. 3.8), ``Delta`` of shape ``(n_omega, k_in, k_out)``: the ``k_in``
+    inputs of ``H`` after its ``n_in`` true ones are ``Delta`` times its ``k_out`` outputs
+    after the ``n_out`` true ones (dead times, a measured plant, ...)."""
+    if Delta.shape[1] == 0:
+        return H[:, :n_out, :n_in]
     H11 = H[:, :n_out, :n_in]
     H12 = H[:, :n_out, n_in:]
     H21 = H[:, n_out:, :n_in]
     H22 = H[:, n_out:, n_in:]
-    M = np.eye(k) - H22 * Dl[:, None, :]
+    M = np.eye(H22.shape[1]) - H22 @ Delta
     Z = np.linalg.solve(M, H21)
-    return H11 + (H12 * Dl[:, None, :]) @ Z
+    return H11 + (H12 @ Delta) @ Z
 
 
 # --------------------------------------------------------------------------------------------
@@ -382,6 +393,7 @@ class LinearAxis:
     _specs: dict = field(repr=False, default_factory=dict)
     _delay_blocks: dict = field(repr=False, default_factory=dict)
     _cache: dict = field(repr=False, default_factory=dict)
+    plant_frd: object = None
 
     MODELS = ("current_open", "current_closed", "speed_open", "speed_closed", "position_open",
               "position_closed", "compliance", "compliance_acc", "cascade")
@@ -393,17 +405,36 @@ class LinearAxis:
         ``exact=True`` closes the exact dead times ``exp(-j omega T)`` (:func:`lft_delays`);
         ``False`` evaluates the Padé state space.
         """
-        omega = default_omega() if omega is None else np.asarray(omega, float)
+        omega = self._grid(omega, default_omega())
         if not exact:
+            if self.plant_frd is not None:
+                raise ValueError("exact=False (Pade state space) is not available with a "
+                                 "measured plant_frd")
             sys = getattr(self, name)
             return ss_frequency_response(sys.A, sys.B, sys.C, sys.D, omega)
         aug, n_out, n_in, T = self._augmented(name)
         H = ss_frequency_response(aug.A, aug.B, aug.C, aug.D, omega)
-        return lft_delays(H, n_out, n_in, T, omega)
+        if self.plant_frd is None:
+            return lft_delays(H, n_out, n_in, T, omega)
+        mech_out, mech_in = self._cache[("mech", name)]
+        if not mech_out:
+            return lft_delays(H, n_out, n_in, T, omega)
+        k_d = len(T)
+        Delta = np.zeros((len(omega), k_d + len(mech_out), k_d + len(mech_in)), complex)
+        Delta[:, np.arange(k_d), np.arange(k_d)] = np.exp(-1j * omega[:, None] * np.array(T))
+        Delta[:, k_d:, k_d:] = _measured_mechanics(self.plant_frd, self.axis.r, mech_out,
+                                                   mech_in, omega)
+        return lft(H, n_out, n_in, Delta)
+
+    def _grid(self, omega, default):
+        """``omega`` as an array; default: ``default``, or the grid of a measured plant."""
+        if omega is not None:
+            return np.asarray(omega, float)
+        return default if self.plant_frd is None else np.asarray(self.plant_frd.omega, float)
 
     def frd(self, name: str, omega=None, exact: bool = True) -> ct.FrequencyResponseData:
         """The model ``name`` as a python-control FRD (exact delays by default), named."""
-        omega = default_omega() if omega is None else np.asarray(omega, float)
+        omega = self._grid(omega, default_omega())
         H = self.frequency_response(name, omega, exact)
         sys = getattr(self, name)
         return ct.frd(np.moveaxis(H, 0, -1), omega, inputs=sys.input_labels,
@@ -415,6 +446,8 @@ class LinearAxis:
             return cache[name]
         spec: _Spec = self._specs[name]
         blocks, d_in, d_out, T = [], [], [], []
+        if self.plant_frd is not None:
+            spec = self._measured_spec(name, spec)
         for b in spec.blocks:
             if b in self._delay_blocks and self._delay_blocks[b][2] > 0:
                 src, dst, Tb = self._delay_blocks[b]
@@ -423,23 +456,49 @@ class LinearAxis:
                 T.append(Tb)
             else:
                 blocks.append(self._blocks[b])
-        ins = list(spec.inputs) + d_in
-        # an output that is a delay's output becomes an input of the delay-free system:
-        # read it through a unity pass-through block
+        mech_out, mech_in = self._cache.get(("mech", name), ([], []))
+        ins = list(spec.inputs) + d_in + mech_out
+        # an output that is a delay's (or the measured plant's) output becomes an input of
+        # the delay-free system: read it through a unity pass-through block
         outs = []
         for o in spec.outputs:
-            if o in d_in:
+            if o in d_in or o in mech_out:
                 blocks.append(_static(np.eye(1), [o], [f"{o}__pass"], f"pass_block_{o}"))
                 o = f"{o}__pass"
             outs.append(o)
         outs += d_out
+        if mech_out:
+            outs += ["M_M"] + (["F_L__mech"] if "F_L" in mech_in else [])
+            if "F_L" in mech_in:
+                blocks.append(_static(np.eye(1), ["F_L"], ["F_L__mech"], "pass_block_F_L"))
         aug = _connect(blocks, ins, outs, spec.ignore, name=f"{name}_aug")
         cache[name] = (aug, len(spec.outputs), len(spec.inputs), T)
         return cache[name]
 
+    def _measured_spec(self, name: str, spec: _Spec) -> _Spec:
+        """The spec with the plant replaced by its electrical part; records which mechanical
+        signals the measured plant must deliver (``_cache[("mech", name)]``)."""
+        if "plant" not in spec.blocks:
+            self._cache[("mech", name)] = ([], [])
+            return spec
+        others = [self._blocks[b] for b in spec.blocks if b != "plant"]
+        used = {u for b in others for u in b.input_labels} | set(spec.outputs)
+        mech_out = [s for s in MECHANICAL_SIGNALS if s in used or s == "omega_m"]
+        mech_in = ["M_M"] + (["F_L"] if "F_L" in spec.inputs else [])
+        have_in = set(self.plant_frd.input_labels)
+        for u in mech_in:
+            if u not in have_in:
+                raise ValueError(f"model {name!r} needs the measured plant's response to {u}; "
+                                 f"plant_frd has inputs {sorted(have_in)}")
+        _measured_mechanics(self.plant_frd, self.axis.r, mech_out, mech_in, None, name)
+        self._cache[("mech", name)] = (mech_out, mech_in)
+        ignore = tuple(u for u in spec.ignore if u != "F_L")
+        return _Spec(("plant_el",) + tuple(b for b in spec.blocks if b != "plant"),
+                     spec.inputs, spec.outputs, ignore)
+
     def margins(self, omega=None) -> dict[str, Margins]:
         """Margins of the current, speed and position loops (exact delays, FRD based)."""
-        omega = default_omega(0.01, 4000.0, 4000) if omega is None else omega
+        omega = self._grid(omega, default_omega(0.01, 4000.0, 4000))
         return {k: margins_from_response(omega, self.frequency_response(v, omega)[:, 0, 0])
                 for k, v in self.OPEN_LOOPS.items()}
 
@@ -447,8 +506,13 @@ class LinearAxis:
         """The closed cascade's resonance: the peak of :attr:`compliance` in ``f_range`` Hz.
 
         DESIGN 3.5: the paper's 19.4 Hz "motor resonance". Exact delays; the grid maximum is
-        refined by a bounded scalar search on the exact response.
+        refined by a bounded scalar search on the exact response (with a measured plant: by
+        a parabola on its grid).
         """
+        if self.plant_frd is not None:
+            w = self._grid(omega, None)
+            return resonance_from_response(w, self.frequency_response("compliance", w)[:, 0, 0],
+                                           f_range)
         return _refined_peak(lambda w: self.frequency_response("compliance", w)[:, 0, 0],
                              f_range, omega)
 
@@ -456,8 +520,11 @@ class LinearAxis:
         """Closed-loop stability of each loop (poles of the Padé state space).
 
         The speed loop's one pole at the origin (the free angle, unobservable from speed)
-        is not counted.
+        is not counted. Not available with a measured plant (no poles; use :meth:`margins`).
         """
+        if self.plant_frd is not None:
+            raise ValueError("stability() needs poles; a measured plant_frd has none - judge it "
+                             "by margins() (Nyquist on the measured grid)")
         return {
             "current": is_stable(self.current_closed),
             "speed": is_stable(self.speed_closed, free_integrators=1),
@@ -471,7 +538,7 @@ class LinearAxis:
 
 
 def linear_model(axis: Axis, gains: CascadeGains | None = None, *, rigid: bool = False,
-                 pade_order: int = 3, operating_point=None) -> LinearAxis:
+                 pade_order: int = 3, operating_point=None, plant_frd=None) -> LinearAxis:
     """Linear models of the cascade-controlled axis (module docstring for the structure).
 
     Parameters
@@ -486,6 +553,15 @@ def linear_model(axis: Axis, gains: CascadeGains | None = None, *, rigid: bool =
         Order of the Padé approximants of the dead times in the state-space models.
     operating_point : OperatingPoint or (v, F_L), optional
         Point of linearisation (module docstring); default standstill without friction slope.
+    plant_frd : control.FrequencyResponseData, optional
+        A measured mechanics: inputs ``M_M`` (motor torque, N m) and optionally ``F_L``,
+        outputs among ``omega_m, x_m, x_t, v_t, a_t`` (e.g.
+        :attr:`cascade_tune.measurement.Measurement.frd` of a ``mechanics`` FRF). It replaces
+        the chain in every frequency response (:meth:`LinearAxis.frequency_response`,
+        ``frd``, ``margins``, ``resonance``) on its own grid, closed with the electrical part
+        of the model (currents, back-EMF) and the exact delays by an LFT (:func:`lft`);
+        ``x_m = r omega_m/(j omega)`` and ``v_t, a_t`` from ``x_t`` are derived. The
+        state-space attributes stay those of the parametric model.
 
     Returns
     -------
@@ -564,9 +640,59 @@ def linear_model(axis: Axis, gains: CascadeGains | None = None, *, rigid: bool =
     systems["position_closed"] = _named(cas["x_t", "x_ref"], "position_closed")
     systems["compliance"] = _named(cas["x_t", "F_L"], "compliance")
     systems["compliance_acc"] = _named(cas["a_t", "F_L"], "compliance_acc")
+    if plant_frd is not None:
+        blocks["plant_el"] = _electrical_ss(plant, x0, friction)
     return LinearAxis(axis=axis, gains=g, rigid=rigid, pade_order=n, delays=dl, x0=x0,
+                      plant_frd=plant_frd,
                       plant=blocks["plant"], **systems, _blocks=blocks, _specs=specs,
                       _delay_blocks=delay_blocks)
+
+
+#: Plant outputs that a measured mechanics delivers (:func:`linear_model`, ``plant_frd``).
+MECHANICAL_SIGNALS = ("omega_m", "x_m", "x_t", "v_t", "a_t")
+
+
+def _electrical_ss(plant: AxisPlant, x0, friction: bool) -> ct.StateSpace:
+    """The dq rows of :func:`plant_ss` with the motor speed as an input: inputs ``u_d, u_q,
+    omega_m``, outputs ``i_d, i_q, M_M`` (for a measured mechanics)."""
+    A, B = linear_matrices(plant, x0, friction=friction)
+    C, _ = output_matrices(plant, x0)
+    i_w = 2 + plant.n_mass
+    Be = np.column_stack([B[:2, :2], A[:2, i_w]])
+    Ce = np.vstack([np.eye(2), C[6, :2]])
+    return ct.ss(A[:2, :2], Be, Ce, np.zeros((3, 3)), inputs=["u_d", "u_q", "omega_m"],
+                 outputs=["i_d", "i_q", "M_M"], states=["i_d", "i_q"], name="plant_el")
+
+
+def _measured_mechanics(frd, r: float, outputs, inputs, omega, model: str = ""):
+    """Rows ``outputs`` x columns ``inputs`` of the measured mechanics on ``omega``,
+    ``(n, len(outputs), len(inputs))``; ``omega=None`` only checks that they can be formed.
+
+    Derived: ``x_m = r omega_m/(j w)`` and back; ``v_t = j w x_t``, ``a_t = (j w)^2 x_t``
+    (or from ``v_t``, ``a_t``)."""
+    have = list(frd.output_labels)
+    u_idx = [list(frd.input_labels).index(u) for u in inputs]
+    # (source signal, power of j w, factor) per derivable output
+    rules = {"omega_m": [("omega_m", 0, 1.0), ("x_m", 1, 1.0 / r)],
+             "x_m": [("x_m", 0, 1.0), ("omega_m", -1, r)],
+             "x_t": [("x_t", 0, 1.0), ("v_t", -1, 1.0), ("a_t", -2, 1.0)],
+             "v_t": [("v_t", 0, 1.0), ("x_t", 1, 1.0), ("a_t", -1, 1.0)],
+             "a_t": [("a_t", 0, 1.0), ("x_t", 2, 1.0), ("v_t", 1, 1.0)]}
+    chosen = []
+    for y in outputs:
+        rule = next((rl for rl in rules[y] if rl[0] in have), None)
+        if rule is None:
+            raise ValueError(f"model {model!r} needs {y} of the plant; plant_frd has outputs "
+                             f"{have} (inputs {list(frd.input_labels)})")
+        chosen.append(rule)
+    if omega is None:
+        return None
+    data = np.moveaxis(np.asarray(frd.eval(omega, squeeze=False)), -1, 0)  # (n, out, in)
+    jw = 1j * np.asarray(omega, float)
+    out = np.empty((len(omega), len(outputs), len(inputs)), complex)
+    for i, (src, pw, fac) in enumerate(chosen):
+        out[:, i, :] = fac * jw[:, None] ** pw * data[:, have.index(src), :][:, u_idx]
+    return out
 
 
 def _connect(blocks, inputs, outputs, ignore=(), name=None) -> ct.StateSpace:

@@ -54,7 +54,8 @@ TRANSFERS = {
 #: transfer -> accepted response units (spaces, '*', '.' and '·' removed) -> factor to SI
 UNITS = {
     "mechanics": {"rad/(snm)": 1.0, "rad/s/nm": 1.0, "rad/(nms)": 1.0, "1/(nms)": 1.0,
-                  "(rad/s)/(nm)": 1.0, "rpm/nm": 2 * math.pi / 60, "(1/min)/(nm)": 2 * math.pi / 60},
+                  "(rad/s)/(nm)": 1.0, "rpm/nm": 2 * math.pi / 60,
+                  "(1/min)/(nm)": 2 * math.pi / 60},
     "speed_closed": {"1": 1.0, "-": 1.0, "(rad/s)/(rad/s)": 1.0, "rad/s/(rad/s)": 1.0},
     "compliance": {"m/n": 1.0, "mm/n": 1e-3, "um/n": 1e-6, "µm/n": 1e-6},
 }
@@ -135,7 +136,8 @@ class Measurement:
         u, y, _ = TRANSFERS[transfer]
         frd = ct.frd(np.asarray(H, complex), 2 * math.pi * f, inputs=[u], outputs=[y],
                      name=transfer)
-        opt = (lambda a: None if a is None else np.asarray(a, float))
+        def opt(a):
+            return (None if a is None else np.asarray(a, float))
         return cls(frd=frd, transfer=transfer, coherence=opt(coherence), weight=opt(weight),
                    source=source, comments=tuple(comments))
 
@@ -288,7 +290,8 @@ def read_frf(path, transfer: str | None = None, unit: str | None = None) -> Meas
         ph = (np.radians(data[:, col["phase_deg"]]) if "phase_deg" in col
               else data[:, col["phase_rad"]])
         H = mag * np.exp(1j * ph)
-    get = (lambda c: data[:, col[c]] if c in col else None)
+    def get(c):
+        return (data[:, col[c]] if c in col else None)
     return Measurement.from_response(f, H * scale, tr, coherence=get("coherence"),
                                      weight=get("weight"), source=str(p),
                                      comments=comments)
