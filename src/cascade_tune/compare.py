@@ -5,6 +5,11 @@
   periods, single-bin DFT of output and input; Pintelon & Schoukens, *System Identification*,
   2nd ed., ch. 2) around an operating point of constant motion, so that guide friction is a
   constant offset and not a stick-slip switch.
+* :func:`stepped_sine_mechanics` measures the *mechanical* FRF (motor speed per motor torque)
+  of the nonlinear axis as a drive's commissioning tool does: torque-controlled
+  (:func:`~cascade_tune.drive.simulate_axis` with ``mode="torque"``) at constant motion, one
+  sine of the torque set-point per frequency, ``H = DFT(omega_motor)/DFT(M_M)`` of the
+  recorded speed and air-gap torque over an integer number of periods.
 * :func:`compare_response` runs one input through the linear model (``control.forced_response``)
   and the nonlinear simulation and reports the difference.
 """
@@ -18,7 +23,8 @@ import numpy as np
 from .drive import drive_model
 from .params import Axis, CascadeGains
 
-__all__ = ["nonlinear_frf", "FRFResult", "compare_response", "ResponseComparison"]
+__all__ = ["nonlinear_frf", "FRFResult", "compare_response", "ResponseComparison",
+           "stepped_sine_mechanics", "stepped_sine_grid"]
 
 
 @dataclass(frozen=True)
@@ -118,6 +124,81 @@ def nonlinear_frf(
         H.append(_bin(y, f_exact, dt) / _bin(u, f_exact, dt))
     return FRFResult(f_hz=np.atleast_1d(np.asarray(f_hz, float)), H=np.array(H), loop=loop,
                      output=output)
+
+
+def stepped_sine_grid(f_min: float, f_max: float, n: int, dt: float = 1e-4) -> np.ndarray:
+    """About ``n`` log-spaced frequencies in ``[f_min, f_max]`` Hz with an integer number of
+    steps per period (``f = 1/(k dt)``), so the single-bin DFT over whole periods has no
+    leakage; duplicates removed."""
+    k = np.unique(np.round(1.0 / (dt * np.logspace(np.log10(f_min), np.log10(f_max), n))))
+    k = k[k >= 2]
+    return np.sort(1.0 / (k * dt))
+
+
+def stepped_sine_mechanics(
+    axis: Axis,
+    f_hz,
+    *,
+    v0: float = 0.02,
+    speed_amplitude: float = 0.05,
+    dt: float = 1e-4,
+    periods: int = 6,
+    settle: float = 0.1,
+    min_eval: float = 0.05,
+    hold_correction: bool = True,
+) -> FRFResult:
+    """Stepped-sine mechanical FRF ``omega_motor/M_M`` of the nonlinear discrete axis.
+
+    Torque-controlled (speed and position loops open, current loop closed) in steady motion
+    at table speed ``v0``: the torque set-point is the friction torque of that motion
+    (:func:`~cascade_tune.plant.operating_point`) plus ``A(f) sin(2 pi f t)`` with
+    ``A(f) = speed_amplitude (v0/r) J_total 2 pi f`` (the speed oscillation of the rigid
+    axis is ``speed_amplitude`` times the mean speed, so the guides keep sliding), capped at
+    30 % of ``k_T i_max``. Per frequency ``f = 1/(k dt)`` (see :func:`stepped_sine_grid`)
+    one simulation; after ``settle`` seconds, ``max(periods, min_eval f)`` whole periods are
+    evaluated by a single-bin DFT of the recorded motor speed and air-gap torque (Pintelon &
+    Schoukens, *System Identification*, 2nd ed., ch. 2).
+
+    Within a step the converter voltage is held and the current, hence the torque, ramps
+    linearly between its samples: the torque acting on the mechanics is the first-order-hold
+    (triangle) interpolation of the recorded samples, whose spectrum is that of the samples
+    times ``sinc^2(f dt)`` (Franklin, Powell & Workman, *Digital Control of Dynamic
+    Systems*, 3rd ed., Sect. 4.3.4, triangle hold). ``hold_correction`` divides the ratio by
+    this factor (-0.45 dB at 1.25 kHz with dt = 0.1 ms otherwise).
+
+    Returns
+    -------
+    FRFResult
+        ``loop="torque"``, ``output="omega_motor"``; ``f_hz`` as simulated.
+    """
+    from .drive import simulate_axis
+    from .plant import axis_plant, operating_point
+
+    r = axis.r
+    M0 = operating_point(axis_plant(axis), v0).torque
+    M_cap = 0.3 * axis.motor.k_T * axis.limits.i_max
+    f_all = np.atleast_1d(np.asarray(f_hz, float))
+    H = []
+    for f in f_all:
+        k_per = 1.0 / (f * dt)
+        n_per = int(round(k_per))
+        if abs(n_per - k_per) > 1e-6 * k_per:
+            raise ValueError(f"{f} Hz has no integer number of steps per period at dt = {dt} s;"
+                             " use stepped_sine_grid")
+        n_settle = int(np.ceil(settle / dt))
+        n_eval = n_per * max(periods, int(np.ceil(min_eval * f)))
+        n = n_settle + n_eval
+        t = np.arange(n) * dt
+        A = min(speed_amplitude * (v0 / r) * axis.J_total * 2 * np.pi * f, M_cap)
+        res = simulate_axis(axis, t_end=n * dt, dt=dt, mode="torque",
+                            setpoint=M0 + A * np.sin(2 * np.pi * f * t), velocity=v0)
+        y = res["omega_motor"][n_settle:]
+        u = res["M_M"][n_settle:]
+        H.append(_bin(y - y.mean(), f, dt) / _bin(u - u.mean(), f, dt))
+    H = np.array(H)
+    if hold_correction:
+        H = H / np.sinc(f_all * dt) ** 2
+    return FRFResult(f_hz=f_all, H=H, loop="torque", output="omega_motor")
 
 
 @dataclass(frozen=True)

@@ -82,6 +82,8 @@ CS_SIZE = CS_BUF + 2 * MAX_DELAY
 DRIVE_SIGNALS = ("i_d", "i_q", "u_d", "u_q", "M_M", "a_table", "e_x", "omega_ref", "M_ref",
                  "i_q_ref", "x_ref", "F_L", "x_table", "v_table", "I_w", "I_d", "I_q")
 N_EXTRA = len(DRIVE_SIGNALS)
+#: What the set-point input commands: table position (m), motor speed (rad/s), torque (N m).
+DRIVE_MODES = ("position", "speed", "torque")
 
 
 def signal_names(chain_names) -> list[str]:
@@ -111,14 +113,21 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
     r = cp[CP_r]
     p = cp[CP_p]
     w = x[2 + N]
-    if cp[CP_speed_mode] > 0.5:  # speed-controlled drive: the set-point is omega* itself
+    mode = cp[CP_speed_mode]
+    if mode > 1.5:  # torque-controlled drive: the set-point is the torque M* itself
+        if k % int(cp[CP_ns]) == 0:
+            M = min(max(x_ref, -cp[CP_Mmax]), cp[CP_Mmax])
+            cs[CS_Mref] = M
+            cs[CS_iqref] = M / cp[CP_kT]
+            cs[CS_sat] = 0.0 if M == x_ref else (1.0 if M > 0 else -1.0)
+    elif mode > 0.5:  # speed-controlled drive: the set-point is omega* itself
         cs[CS_wref] = x_ref
     elif k % int(cp[CP_np]) == 0:
         i_fb = 2 + N - 1 if cp[CP_fbtab] > 0.5 else 2
         ex = x_ref - r * x[i_fb]
         cs[CS_ex] = ex
         cs[CS_wref] = (cp[CP_kv] * ex + cp[CP_kffv] * v_ref) / r
-    if k % int(cp[CP_ns]) == 0:
+    if mode < 1.5 and k % int(cp[CP_ns]) == 0:
         wf = cs[CS_wf] + cp[CP_alpha] * (w - cs[CS_wf])
         cs[CS_wf] = wf
         ew = cs[CS_wref] - wf
@@ -424,6 +433,8 @@ def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
 
     ``mode="speed"`` opens the position loop: the set-point input is then the motor speed
     reference ``omega*`` in rad/s (a speed-controlled drive; used for speed-loop FRFs).
+    ``mode="torque"`` opens the speed loop too: the set-point is the torque ``M*`` in N m
+    (clamped to ``k_T i_max``; a torque-controlled drive, for mechanical FRFs).
 
     Raises
     ------
@@ -445,10 +456,10 @@ def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
             " increase table.v_friction or reduce dt"
         )
     Phi, G0, G1 = discretise(A0, dt)
-    if mode not in ("position", "speed"):
-        raise ValueError(f"mode must be 'position' or 'speed', got {mode!r}")
+    if mode not in DRIVE_MODES:
+        raise ValueError(f"mode must be one of {DRIVE_MODES}, got {mode!r}")
     cp = controller_vector(axis, gains, dt)
-    cp[CP_speed_mode] = 1.0 if mode == "speed" else 0.0
+    cp[CP_speed_mode] = float(DRIVE_MODES.index(mode))
     dm = DriveModel(axis=axis, gains=gains, plant=plant, dt=dt, A0=A0, B0=B0, Phi=Phi, G0=G0,
                     G1=G1, cp=cp, x=np.zeros(plant.n_states), cs=np.zeros(CS_SIZE))
     dm.set_initial()
@@ -465,7 +476,9 @@ def initial_state(dm: DriveModel, x_ref0: float, v0: float, F_L0: float, steady:
     P, cp = dm.plant, dm.cp
     N, r = P.n_mass, cp[CP_r]
     cs = np.zeros(CS_SIZE)
-    if cp[CP_speed_mode] > 0.5:  # set-point is omega*: x_ref0 is the speed
+    if cp[CP_speed_mode] > 1.5:  # set-point is M*: x_ref0 is a torque; motion from v0
+        x_ref0 = 0.0
+    elif cp[CP_speed_mode] > 0.5:  # set-point is omega*: x_ref0 is the speed
         v0, x_ref0 = x_ref0 * r, 0.0
         steady = v0 != 0.0
     if not steady:
@@ -531,6 +544,7 @@ def simulate_axis(
     *,
     steady_start: bool | None = None,
     rigid: bool = False,
+    mode: str = "position",
     chunk: int = 20000,
 ) -> SimResult:
     """Simulate one controlled feed axis at fixed step ``dt``.
@@ -543,7 +557,9 @@ def simulate_axis(
     t_end, dt : float
         Duration and fixed step, s.
     setpoint : float, array or callable
-        Table position set-point x*(t), m (array: one value per step ``t_k = k dt``).
+        Table position set-point x*(t), m (array: one value per step ``t_k = k dt``); with
+        ``mode="speed"`` the motor speed set-point (rad/s), with ``mode="torque"`` the
+        torque set-point M*(t) (N m).
     load_force : float, array or callable, optional
         Process force on the moved part in the axis direction, N.
     velocity : float, array or callable, optional
@@ -553,6 +569,10 @@ def simulate_axis(
         Start in steady motion at ``v*(0)`` instead of at rest. Default: only when
         ``velocity`` is given and ``v*(0) != 0`` (a numerically differentiated step is never
         taken for a motion).
+    mode : {"position", "speed", "torque"}
+        Which loops are closed (:func:`drive_model`). In the speed and torque modes
+        ``velocity`` defaults to zero; a torque-controlled run with ``velocity=v0`` starts in
+        steady motion at ``v0`` (the set-point must then hold the friction torque).
 
     Returns
     -------
@@ -572,9 +592,12 @@ def simulate_axis(
         raise ValueError(f"t_end = {t_end} s is shorter than one step dt = {dt} s")
     t = np.arange(n) * dt
     xr = _as_series(setpoint, t, "setpoint")
-    vr = np.gradient(xr, dt) if velocity is None else _as_series(velocity, t, "velocity")
+    if velocity is not None:
+        vr = _as_series(velocity, t, "velocity")
+    else:
+        vr = np.gradient(xr, dt) if mode == "position" else np.zeros_like(t)
     F = _as_series(load_force, t, "load_force")
-    dm = drive_model(axis, gains, dt, rigid=rigid)
+    dm = drive_model(axis, gains, dt, rigid=rigid, mode=mode)
     if steady_start is None:
         steady_start = velocity is not None and vr[0] != 0.0
     dm.set_initial(xr[0], vr[0] if steady_start else 0.0, F[0], steady=steady_start)
