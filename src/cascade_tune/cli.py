@@ -21,6 +21,7 @@ COMMANDS = {
     "simulate": ("simulate", "co-simulate an experiment (drives + milling)"),
     "sweep": ("sweep", "co-simulate variants (e.g. several Kv) in parallel"),
     "reproduce": ("reproduce", "the whole paper reproduction from the shipped data"),
+    "fit": ("fit", "fit the axis model to a measured frequency response"),
 }
 
 

@@ -53,7 +53,8 @@ from .params import Axis, Machine, ParameterError, get_path, load_machine
 from .plant import axis_plant, linear_matrices
 
 __all__ = ["fit_axis", "FitResult", "FitError", "mechanics_response", "model_response",
-           "default_free", "plot_fit", "write_fitted_machine", "REL_SD_MAX",
+           "default_free", "plot_fit", "synthetic_measurement", "write_fitted_machine",
+           "REL_SD_MAX",
            "CORRELATION_SINGULAR", "CORRELATION_WARN"]
 
 #: A parameter whose relative standard deviation exceeds this is not identifiable.
@@ -403,6 +404,30 @@ def fit_axis(measurement, machine, axis: str | None = None, free: Sequence[str] 
         measurement=m, H_fit=H_fit_all, H_start=H_start_all,
         residual=np.log(H_fit_all / m.H), weights=w_full, sigma=math.sqrt(s2),
         nfev=int(sol.nfev), machine_source=source)
+
+
+def synthetic_measurement(axis: Axis, transfer: str, f_hz, *, noise: float | None = None,
+                          coherence=None, n_averages: int = 16, seed=None,
+                          comments=()) -> Measurement:
+    """A measured-style FRF of a known axis: the model response with random errors.
+
+    ``noise``: relative error (std of ``ln|H|`` and of the phase in rad, each) at every
+    frequency; or ``coherence`` (array over ``f_hz``): the random error of an H1 estimate
+    from ``n_averages`` averages, ``sqrt((1 - gamma^2)/(2 n_d gamma^2))`` (Bendat & Piersol,
+    Sect. 9.2.3), stored with the data. The error is log-normal,
+    ``H = H_0 exp(sigma (n_1 + j n_2))`` with standard normal ``n_1, n_2``.
+    """
+    f = np.asarray(f_hz, float)
+    H0 = model_response(axis, transfer, 2 * math.pi * f)
+    if coherence is not None:
+        g2 = np.clip(np.asarray(coherence, float), 1e-6, 1.0)
+        sigma = np.sqrt((1.0 - g2) / (2.0 * n_averages * g2))
+    else:
+        sigma = np.full(len(f), 0.0 if noise is None else float(noise))
+    rng = np.random.default_rng(seed)
+    e = sigma * (rng.standard_normal(len(f)) + 1j * rng.standard_normal(len(f)))
+    return Measurement.from_response(f, H0 * np.exp(e), transfer, coherence=coherence,
+                                     comments=comments)
 
 
 # --------------------------------------------------------------------------------------------
