@@ -39,7 +39,9 @@ _LAZY = {
     **dict.fromkeys(["SimResult", "SimulationDiverged", "load_result"], "results"),
     **dict.fromkeys(["CascadeEvaluator", "LinearAxis", "linear_model"], "linear"),
     **dict.fromkeys(["TuningError", "assess", "kv_study", "tune"], "tuning"),
-    "nonlinear_frf": "compare",
+    **dict.fromkeys(["nonlinear_frf", "stepped_sine_mechanics"], "compare"),
+    **dict.fromkeys(["fit_axis", "FitResult", "FitError"], "fit"),
+    **dict.fromkeys(["read_frf", "Measurement", "MeasurementError"], "measurement"),
     **dict.fromkeys(["EnvelopeSpectrum", "Peak", "alias_lines", "amplitude_spectrum",
                      "bandpass", "envelope", "envelope_knots", "harmonics", "peak_near",
                      "peaks", "tooth_passing_frequency", "vibration_amplitude"], "signals"),
@@ -54,7 +56,8 @@ _LAZY = {
     "reproduce": "reproduce",
 }
 _SUBMODULES = {"tuning", "linear", "signals", "plots", "process", "mechanics", "drive",
-               "cosim", "experiment", "compare", "units", "paper", "plant", "motor"}
+               "cosim", "experiment", "compare", "units", "paper", "plant", "motor", "fit",
+               "measurement"}
 
 __all__ = sorted(
     ["ParameterError", "data_path", "PMSM", "Axis", "BallScrew", "CascadeGains",
