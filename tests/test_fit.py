@@ -260,3 +260,18 @@ def test_cli_fit_json(tmp_path, capsys):
     assert (out / "machine.toml").exists() and (out / "fit_x.png").exists()
     assert cst.load_machine(out / "machine.toml").axes["x"].table.mass == \
         rep["parameters"]["table.mass"]["value"]
+
+
+def test_number_of_masses_by_residual(x, tmp_path):
+    """Data of a chain whose screw has 8 elements: the fit with 8 elements explains them to
+    the noise (sigma within 15 % of the 2 % noise), the reduced 3-mass chain does not (> 2x);
+    the chosen number is written to the machine file."""
+    f = np.logspace(np.log10(2.0), np.log10(4000.0), 300)
+    m = synthetic_measurement(x.replace(**{"screw.segments": 8}), "mechanics", f, noise=0.02,
+                              seed=1)
+    machine = cst.load_machine("dnm500")
+    r1 = fit_axis(m, machine, "x")
+    r8 = fit_axis(m, machine, "x", segments=8)
+    assert r8.sigma == pytest.approx(0.02, rel=0.15) and r1.sigma > 2 * 0.02
+    back = cst.load_machine(write_fitted_machine(r8, machine.source, tmp_path / "m.toml"))
+    assert back.axes["x"].screw.segments == 8 and back.axes["y"].screw.segments == 1

@@ -261,7 +261,8 @@ def _weights(m: Measurement, weights) -> np.ndarray:
 
 
 def fit_axis(measurement, machine, axis: str | None = None, free: Sequence[str] | None = None,
-             *, weights="coherence", f_range=None, rtol: float = 1e-10) -> FitResult:
+             *, weights="coherence", f_range=None, segments: int | None = None,
+             rtol: float = 1e-10) -> FitResult:
     """Fit chain parameters of ``axis`` to a measured frequency response.
 
     Parameters
@@ -281,6 +282,10 @@ def fit_axis(measurement, machine, axis: str | None = None, free: Sequence[str] 
         else uniform.
     f_range : (float, float), optional
         Only fit frequencies in this band, Hz.
+    segments : int, optional
+        Number of torsional elements of the screw (``screw.segments``, i.e. the number of
+        masses of the chain: ``segments + 2``) of the fitted model; default the machine
+        file's. Compare fits with several values by their residual (``sigma``).
 
     Returns
     -------
@@ -306,6 +311,10 @@ def fit_axis(measurement, machine, axis: str | None = None, free: Sequence[str] 
             raise ParameterError(mach.source, f"axes.{axis}",
                                  f"no such axis; have {sorted(mach.axes)}")
         start = mach.axes[axis]
+    fixed = {}
+    if segments is not None and segments != start.screw.segments:
+        fixed["screw.segments"] = int(segments)
+        start = start.replace(**fixed)
     free = list(default_free(start) if free is None else free)
     if not free:
         raise FitError("nothing to fit: free is empty")
@@ -403,7 +412,7 @@ def fit_axis(measurement, machine, axis: str | None = None, free: Sequence[str] 
         identifiable=ident, reasons=reasons, sensitivity_db=sens, singular_values=sv,
         measurement=m, H_fit=H_fit_all, H_start=H_start_all,
         residual=np.log(H_fit_all / m.H), weights=w_full, sigma=math.sqrt(s2),
-        nfev=int(sol.nfev), machine_source=source)
+        nfev=int(sol.nfev), machine_source=source, extras={"fixed": fixed})
 
 
 def synthetic_measurement(axis: Axis, transfer: str, f_hz, *, noise: float | None = None,
@@ -524,7 +533,16 @@ def write_fitted_machine(res: FitResult, source, out_path) -> Path:
     src = Path(source)
     lines = src.read_text(encoding="utf-8").splitlines()
     ax = res.axis.name
-    pending = dict(res.values)
+    fixed = res.extras.get("fixed", {})
+    want = {**res.values, **fixed}
+    pending = dict(want)
+
+    def comment(p, old, old_comment):
+        if p in fixed:
+            c = f"# set for the fit, was {old}"
+            return c + ("; " + old_comment.lstrip("#").strip() if old_comment else "")
+        return _fmt_comment(pending[p], res.std[p], old, old_comment)
+
     table = ""
     last_line_of_table: dict[str, int] = {}
     for i, line in enumerate(lines):
@@ -542,9 +560,8 @@ def write_fitted_machine(res: FitResult, source, out_path) -> Path:
         full = f"{table}.{key}" if table else key
         for p in list(pending):
             if full == f"axes.{ax}.{p}":
-                v = pending.pop(p)
-                comment = _fmt_comment(v, res.std[p], mk.group(4).strip(), mk.group(6))
-                lines[i] = f"{mk.group(1)}{mk.group(2)}{mk.group(3)}{v!r}  {comment}"
+                c = comment(p, mk.group(4).strip(), mk.group(6))
+                lines[i] = f"{mk.group(1)}{mk.group(2)}{mk.group(3)}{pending.pop(p)!r}  {c}"
     # values taken from [defaults]: into the axis' own table
     inserts: dict[int, list[str]] = {}
     appended: list[str] = []
@@ -554,9 +571,9 @@ def write_fitted_machine(res: FitResult, source, out_path) -> Path:
         by_part.setdefault(part, []).append(p)
     for part, ps in by_part.items():
         tname = f"axes.{ax}.{part}" if part else f"axes.{ax}"
-        new = [f"{p.rpartition('.')[2]} = {res.values[p]!r}  "
-               + _fmt_comment(res.values[p], res.std[p], repr(get_path(res.start, p)),
-                              "from [defaults], now per axis") for p in ps]
+        new = [f"{p.rpartition('.')[2]} = {pending[p]!r}  "
+               + comment(p, repr(get_path(res.start, p)) if p not in fixed else "default",
+                         "from [defaults], now per axis") for p in ps]
         if tname in last_line_of_table:
             inserts.setdefault(last_line_of_table[tname], []).extend(new)
         else:
@@ -576,7 +593,7 @@ def write_fitted_machine(res: FitResult, source, out_path) -> Path:
     except (tomllib.TOMLDecodeError, ParameterError) as e:
         raise FitError(f"{src}: could not write the fitted values into this file's layout "
                        f"({e})") from None
-    for p, v in res.values.items():
+    for p, v in want.items():
         if get_path(check, p) != v:
             raise FitError(f"{src}: {p} not writable into this file's layout (read back "
                            f"{get_path(check, p)!r}, fitted {v!r})")
