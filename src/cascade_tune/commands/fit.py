@@ -35,6 +35,9 @@ def add_parser(p) -> None:
                    "inertias, stiffnesses and damping ratios)")
     p.add_argument("--weights", default="coherence", choices=("coherence", "uniform", "file"),
                    help="weights of the points (default: from the coherence column)")
+    p.add_argument("--segments", type=int, metavar="N",
+                   help="screw elements of the fitted chain (N + 2 masses; default: the "
+                   "machine file's)")
     p.add_argument("--f-min", type=float, help="lowest frequency fitted, Hz")
     p.add_argument("--f-max", type=float, help="highest frequency fitted, Hz")
     p.add_argument("--out", default="fit", help="output directory (default: ./fit)")
@@ -62,7 +65,7 @@ def run(args) -> int:
         if args.f_min is not None or args.f_max is not None:
             f_range = (args.f_min or 0.0, args.f_max or float("inf"))
         res = fit_axis(m, machine, args.axis, args.free, weights=args.weights,
-                       f_range=f_range)
+                       f_range=f_range, segments=args.segments)
         out = Path(args.out)
         toml = write_fitted_machine(res, source, out / "machine.toml")
     except (MeasurementError, FitError) as e:
