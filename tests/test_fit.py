@@ -19,7 +19,9 @@ from cascade_tune.cli import main
 from cascade_tune.compare import stepped_sine_grid, stepped_sine_mechanics
 from cascade_tune.fit import (
     fit_axis,
+    mechanics_frd,
     mechanics_response,
+    model_response,
     synthetic_measurement,
     write_fitted_machine,
 )
@@ -207,18 +209,8 @@ def test_measured_plant_with_table_channels_gives_compliance(x):
     """A 2x2 measured mechanics (M_M, F_L -> omega_m, x_t) gives the closed-cascade
     compliance; without the F_L input the compliance is a clear error."""
     w = 2 * np.pi * np.logspace(0, 3, 300)
-    plant = cst.plant.axis_plant(x)
-    A, B = cst.plant.linear_matrices(plant, friction=False)
-    N = plant.n_mass
-    Am, Bm = A[2:, 2:], np.zeros((2 * N, 2))
-    Bm[N, 0] = 1 / plant.J[0]
-    Bm[:, 1] = B[2:, 2]
-    Cm = np.zeros((2, 2 * N))
-    Cm[0, N] = 1.0
-    Cm[1, N - 1] = x.r
-    from cascade_tune.linear import ss_frequency_response
-    Hm = ss_frequency_response(Am, Bm, Cm, np.zeros((2, 2)), w)
-    G = ct.frd(np.moveaxis(Hm, 0, -1), w, inputs=["M_M", "F_L"], outputs=["omega_m", "x_t"])
+    G = mechanics_frd(x, w, with_table=True)
+    assert (G.input_labels, G.output_labels) == (["M_M", "F_L"], ["omega_m", "x_t"])
     lin, lf = linear_model(x), linear_model(x, plant_frd=G)
     np.testing.assert_allclose(lf.frequency_response("compliance")[:, 0, 0],
                                lin.frequency_response("compliance", w)[:, 0, 0], rtol=1e-7)
@@ -275,3 +267,23 @@ def test_number_of_masses_by_residual(x, tmp_path):
     assert r8.sigma == pytest.approx(0.02, rel=0.15) and r1.sigma > 2 * 0.02
     back = cst.load_machine(write_fitted_machine(r8, machine.source, tmp_path / "m.toml"))
     assert back.axes["x"].screw.segments == 8 and back.axes["y"].screw.segments == 1
+
+
+@pytest.mark.parametrize("transfer", ["speed_closed", "compliance"])
+def test_closed_loop_transfers(x, transfer):
+    """Closed speed loop and closed-cascade compliance of a known chain with 2 % noise: the
+    fit (chain closed with the model's controller by the LFT path) reproduces the truth's
+    FRF within 0.5 dB / 3 deg and its values within 3 sd. From the compliance (force and
+    position at the table) the motor-side inertias are not identifiable; the fit says so."""
+    truth = x.replace(**TRUTH)
+    f = np.logspace(np.log10(2.0), np.log10(4000.0), 300)
+    m = synthetic_measurement(truth, transfer, f, noise=0.02, seed=2)
+    res = fit_axis(m, x, free=list(TRUTH))
+    e = np.log(res.H_fit / model_response(truth, transfer, 2 * np.pi * f))
+    assert np.max(np.abs(e.real)) * NP_DB < 0.5 and np.degrees(np.max(np.abs(e.imag))) < 3
+    for p, v in TRUTH.items():
+        assert abs(res.values[p] - v) < 3 * res.std[p], p
+    if transfer == "compliance":
+        assert not res.identifiable["coupling.J"] and res.identifiable["table.mass"]
+    else:
+        assert all(res.identifiable.values())

@@ -38,6 +38,7 @@ RMS change of the response (dB, phase at 1 rad = 8.69 dB) when the parameter cha
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from collections.abc import Sequence
@@ -52,7 +53,8 @@ from .measurement import TRANSFERS, Measurement, read_frf
 from .params import Axis, Machine, ParameterError, get_path, load_machine
 from .plant import axis_plant, linear_matrices
 
-__all__ = ["fit_axis", "FitResult", "FitError", "mechanics_response", "model_response",
+__all__ = ["fit_axis", "FitResult", "FitError", "mechanics_response", "mechanics_frd",
+           "model_response",
            "default_free", "plot_fit", "synthetic_measurement", "write_fitted_machine",
            "REL_SD_MAX",
            "CORRELATION_SINGULAR", "CORRELATION_WARN"]
@@ -72,19 +74,39 @@ class FitError(ValueError):
     """A fit request is invalid (unknown parameter, bad weights, transfer not modelled)."""
 
 
+def _mechanics_matrices(axis: Axis, with_table: bool):
+    """Mechanical block of :func:`~cascade_tune.plant.linear_matrices` (friction slope
+    excluded: an axis in motion): inputs ``M_M`` (, ``F_L``), outputs ``omega_m`` (, ``x_t``)."""
+    plant = axis_plant(axis)
+    A, B = linear_matrices(plant, friction=False)
+    N = plant.n_mass
+    Bm = np.zeros((2 * N, 2))
+    Bm[N, 0] = 1.0 / plant.J[0]
+    Bm[:, 1] = B[2:, 2]
+    Cm = np.zeros((2, 2 * N))
+    Cm[0, N] = 1.0
+    Cm[1, N - 1] = axis.r
+    k = 2 if with_table else 1
+    return A[2:, 2:], Bm[:, :k], Cm[:k], np.zeros((k, k))
+
+
 def mechanics_response(axis: Axis, omega) -> np.ndarray:
     """Motor speed per motor torque ``omega_m/M_M`` of the axis' chain, rad/(s N m), on
     ``omega`` (rad/s): the mechanical block of :func:`~cascade_tune.plant.linear_matrices`
     (module docstring), friction slope excluded (an axis in motion)."""
-    plant = axis_plant(axis)
-    A, _ = linear_matrices(plant, friction=False)
-    N = plant.n_mass
-    Am = A[2:, 2:]
-    b = np.zeros((2 * N, 1))
-    b[N, 0] = 1.0 / plant.J[0]
-    c = np.zeros((1, 2 * N))
-    c[0, N] = 1.0
-    return ss_frequency_response(Am, b, c, np.zeros((1, 1)), omega)[:, 0, 0]
+    return ss_frequency_response(*_mechanics_matrices(axis, False), omega)[:, 0, 0]
+
+
+def mechanics_frd(axis: Axis, omega, with_table: bool = False):
+    """The chain's mechanics as a named FRD: ``M_M -> omega_m`` or, ``with_table``, the 2x2
+    ``M_M, F_L -> omega_m, x_t`` (a ``plant_frd`` of :func:`~cascade_tune.linear.linear_model`)."""
+    import control as ct
+
+    w = np.asarray(omega, float)
+    H = ss_frequency_response(*_mechanics_matrices(axis, with_table), w)
+    k = H.shape[1]
+    return ct.frd(np.moveaxis(H, 0, -1), w, inputs=["M_M", "F_L"][:k],
+                  outputs=["omega_m", "x_t"][:k], name="mechanics")
 
 
 def model_response(axis: Axis, transfer: str, omega) -> np.ndarray:
@@ -94,6 +116,31 @@ def model_response(axis: Axis, transfer: str, omega) -> np.ndarray:
     if transfer in ("speed_closed", "compliance"):
         return linear_model(axis).frequency_response(transfer, omega)[:, 0, 0]
     raise FitError(f"no model for transfer {transfer!r}; have {sorted(TRANSFERS)}")
+
+
+def _is_mechanical(path: str) -> bool:
+    """Parameters that enter only the chain (not the motor's electrical part, the lead or
+    the controller): a closed-loop transfer is then the LFT of the model's rest with the
+    chain (:func:`~cascade_tune.linear.linear_model` ``plant_frd``)."""
+    return (path.startswith(("coupling.", "table.")) or path in ("motor.J", "motor.B")
+            or (path.startswith("screw.") and path != "screw.lead"))
+
+
+def _response_function(start: Axis, transfer: str, free, omega):
+    """``axis -> response on omega``; for closed loops with only chain parameters free the
+    controller, motor and delays are connected once and closed with each candidate's chain
+    (same result as :func:`model_response`, one LFT per call)."""
+    if transfer == "mechanics" or not all(_is_mechanical(p) for p in free):
+        return lambda ax: model_response(ax, transfer, omega)
+    table = transfer == "compliance"
+    lin0 = linear_model(start, plant_frd=mechanics_frd(start, omega, table))
+    lin0.frequency_response(transfer)  # connect once (cached in lin0)
+
+    def f(ax):
+        lin = dataclasses.replace(lin0, plant_frd=mechanics_frd(ax, omega, table))
+        return lin.frequency_response(transfer)[:, 0, 0]
+
+    return f
 
 
 def default_free(axis: Axis) -> list[str]:
@@ -343,12 +390,14 @@ def fit_axis(measurement, machine, axis: str | None = None, free: Sequence[str] 
     def with_values(z):
         return start.replace(**{p: float(math.exp(zi)) for p, zi in zip(free, z, strict=True)})
 
-    def log_ratio(z, om=omega, Hm=H):
+    response = _response_function(start, m.transfer, free, omega)
+
+    def log_ratio(z):
         try:
-            Hz = model_response(with_values(z), m.transfer, om)
+            Hz = response(with_values(z))
         except (ValueError, ParameterError):
-            return np.full(len(om), 1e3 + 0j)
-        return np.log(Hz / Hm)
+            return np.full(len(omega), 1e3 + 0j)
+        return np.log(Hz / H)
 
     def resid(z):
         e = w * log_ratio(z)
