@@ -6,10 +6,11 @@ Both are **synthetic** (no real machine was measured); their files say so and ho
 
 * ``synthetic_x_mechanics.csv``: the mechanical FRF (motor speed per motor torque) of a
   *known* chain that is not the shipped one (``synthetic_x_truth.toml``: the DNM 500 X axis
-  with the changed chain parameters below), 300 log-spaced points 2 Hz - 4 kHz, with the
-  coherence of a typical drive measurement (low at the band edges: little excitation of the
-  rigid body at low frequency, little response above the second mode) and the random error
-  of an H1 estimate from 16 averages at that coherence
+  with the changed chain parameters below), 800 log-spaced points 2 Hz - 4 kHz (0.4 %
+  apart, so that the sharp gain crossings at the lightly damped modes are resolved), with
+  the coherence of a typical drive measurement (low at the band edges: little excitation of
+  the rigid body at low frequency, little response above the second mode) and the random
+  error of an H1 estimate from 16 averages at that coherence
   (:func:`cascade_tune.fit.synthetic_measurement`), seed 15;
 * ``synthetic_x_stepped_sine.csv``: the mechanical FRF of the *shipped* X axis, measured on
   the nonlinear discrete drive by stepped sine, torque-controlled at 20 mm/s
@@ -44,7 +45,7 @@ def coherence(f):
 def main() -> None:
     x = cst.load_machine("dnm500").axes["x"]
     truth = x.replace(**TRUTH)
-    f = np.logspace(np.log10(2.0), np.log10(4000.0), 300)
+    f = np.logspace(np.log10(2.0), np.log10(4000.0), 800)
     how = ["SYNTHETIC DATA - not measured on a machine.",
            "Written by benchmarks/make_measurements.py: mechanical FRF of the DNM 500 X axis",
            "(data/machines/dnm500.toml) with the chain parameters of synthetic_x_truth.toml,",

@@ -188,7 +188,7 @@ def test_stepped_sine_of_the_nonlinear_drive_fits_back_to_the_machine_file(x):
 
 
 def test_margins_on_exact_frd_equal_model(x):
-    """The shipped gains on the FRD of the data set's chain (exact data, its 300-point grid)
+    """The shipped gains on the FRD of the data set's chain (exact data, its 800-point grid)
     give the model's margins within 0.5 deg and its responses to round-off."""
     m = read_frf(DATA / "synthetic_x_mechanics.csv")
     truth = x.replace(**tomllib.loads((DATA / "synthetic_x_truth.toml").read_text())[
@@ -203,6 +203,12 @@ def test_margins_on_exact_frd_equal_model(x):
         assert abs(a[loop].phase_margin_deg - b[loop].phase_margin_deg) < 0.5, loop
         assert b[loop].crossover_hz == pytest.approx(a[loop].crossover_hz, rel=0.01)
     assert lf.frd("speed_open").output_labels == ["omega_meas"]
+    # python-control's margins of the FRDs agree as well
+    w_fine = 2 * np.pi * np.logspace(-1, 4.4, 8000)
+    for name in ("speed_open", "position_open"):
+        pm_frd = ct.stability_margins(lf.frd(name))[1]
+        pm_model = ct.stability_margins(lin.frd(name, w_fine))[1]
+        assert abs(pm_frd - pm_model) < 0.5, name
 
 
 def test_measured_plant_with_table_channels_gives_compliance(x):
