@@ -145,7 +145,7 @@ def test_reported_sigma_is_calibrated(x):
     assert np.mean(np.abs(z) < 2) >= 0.85
 
 
-def test_not_identifiable_is_reported(x):
+def test_not_identifiable_is_reported(x, tmp_path):
     """The mechanics FRF does not depend on the flux linkage (torque constant): infinite
     standard deviation, flagged; the others stay identifiable."""
     f = np.logspace(np.log10(2.0), np.log10(4000.0), 200)
@@ -156,6 +156,9 @@ def test_not_identifiable_is_reported(x):
     d = res.as_dict()
     assert d["parameters"]["motor.psi_pm"]["std"] is None
     json.dumps(d)
+    out = write_fitted_machine(res, cst.load_machine("dnm500").source, tmp_path / "m.toml")
+    line = next(ln for ln in out.read_text().splitlines() if ln.startswith("psi_pm"))
+    assert "NOT identifiable" in line
 
 
 def test_shipped_synthetic_data_fit_recovers_its_truth(x):

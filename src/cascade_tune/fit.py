@@ -590,6 +590,9 @@ def write_fitted_machine(res: FitResult, source, out_path) -> Path:
         if p in fixed:
             c = f"# set for the fit, was {old}"
             return c + ("; " + old_comment.lstrip("#").strip() if old_comment else "")
+        if not res.identifiable[p]:
+            return (f"# fitted, NOT identifiable from this measurement ({res.reasons[p]}), "
+                    f"was {old}")
         return _fmt_comment(pending[p], res.std[p], old, old_comment)
 
     table = ""
