@@ -157,7 +157,8 @@ def test_not_identifiable_is_reported(x, tmp_path):
     assert d["parameters"]["motor.psi_pm"]["std"] is None
     json.dumps(d)
     out = write_fitted_machine(res, cst.load_machine("dnm500").source, tmp_path / "m.toml")
-    line = next(ln for ln in out.read_text().splitlines() if ln.startswith("psi_pm"))
+    line = next(ln for ln in out.read_text().splitlines()
+                if ln.startswith("psi_pm") and "fitted" in ln)
     assert "NOT identifiable" in line
 
 
