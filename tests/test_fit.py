@@ -297,3 +297,19 @@ def test_closed_loop_transfers(x, transfer):
         assert not res.identifiable["coupling.J"] and res.identifiable["table.mass"]
     else:
         assert all(res.identifiable.values())
+
+
+def test_torque_mode_obeys_newton(x):
+    """Torque-controlled drive in steady motion at v0: the friction torque of that motion
+    holds the speed (to 1 ppm); 0.1 N m more accelerates the axis at 0.1/J_total (rigid-body motion,
+    Newton), measured by the mean table acceleration over the last 0.1 s."""
+    from cascade_tune.plant import axis_plant, operating_point
+
+    v0, dM, T = 0.02, 0.1, 0.3
+    M0 = operating_point(axis_plant(x), v0).torque
+    hold = cst.simulate_axis(x, t_end=T, mode="torque", setpoint=M0, velocity=v0)
+    assert np.max(np.abs(hold["v_table"] - v0)) < 1e-6 * v0
+    push = cst.simulate_axis(x, t_end=T, mode="torque", setpoint=M0 + dM, velocity=v0)
+    n = int(0.1 / push.dt)
+    a = (push["v_table"][-1] - push["v_table"][-n]) / ((n - 1) * push.dt)
+    assert a == pytest.approx(dM / x.J_total * x.r, rel=2e-3)
