@@ -373,7 +373,10 @@ def fit_axis(measurement, machine, axis: str | None = None, free: Sequence[str] 
             v = get_path(start, p)
         except AttributeError:
             raise ParameterError(source, p, "no such axis parameter") from None
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+        if isinstance(v, (bool, int)):
+            raise ParameterError(source, p, "an integer is not fitted (the number of screw "
+                                 "elements: the segments option)")
+        if not isinstance(v, float) or not v > 0:
             raise ParameterError(source, p, f"must be a positive number to be fitted, got {v!r}")
         z0.append(math.log(v))
         upper.append(math.log(0.999) if p.endswith("zeta") else np.inf)
