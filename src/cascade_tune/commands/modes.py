@@ -18,6 +18,7 @@ def add_parser(p) -> None:
 def modes_report(machine, axis=None) -> dict:
     """Element frequencies and converged free / motor-clamped coupled modes per axis, Hz.
 
+    The element frequencies are single-element values (docs/model.md §2.4).
     The coupled modes come from :func:`~cascade_tune.mechanics.converged_modes` (screw as
     ``screw_segments`` lumped-mass torsional elements, converged to ``MODES_RTOL``); the
     ``reduced`` block gives the same modes of the chain the simulation uses
