@@ -101,6 +101,19 @@ def test_import_forms_agree(tmp_path):
         np.testing.assert_allclose(m.H, 1e-6 * np.array(H), rtol=1e-9)
 
 
+def test_units_in_the_header(tmp_path):
+    """``f [Hz], mag [um/N], phase [deg]`` = ``f_hz, mag, phase_deg`` with ``# unit: um/N``;
+    a unit that is not understood names its line and column."""
+    a = read_frf(_write(tmp_path, "# transfer: compliance\nf [Hz], mag [um/N], phase [deg]\n"
+                        "1, 2, 0\n2, 3, 90\n", "a.csv"))
+    b = read_frf(_write(tmp_path, "# transfer: compliance\n# unit: um/N\nf_hz, mag, phase_deg\n"
+                        "1, 2, 0\n2, 3, 90\n", "b.csv"))
+    np.testing.assert_allclose(a.H, b.H, rtol=1e-12)
+    np.testing.assert_allclose(a.H, [2e-6, 3e-6j], atol=1e-18)
+    with pytest.raises(MeasurementError, match="line 2, column 1"):
+        read_frf(_write(tmp_path, "# transfer: compliance\nf [kHz], re, im\n1, 1, 0\n2, 1, 0\n"))
+
+
 def test_cli_import_error_is_a_clear_message(tmp_path, capsys):
     p = _write(tmp_path, "# transfer: mechanics\nf_hz, re, im\n1, 1, 0\n2, 1, zero\n")
     assert main(["fit", str(p), "--machine", "dnm500", "--out", str(tmp_path / "o")]) == 2

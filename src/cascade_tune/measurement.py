@@ -17,6 +17,10 @@ whitespace). Columns (names case-insensitive, order free):
   ``phase_deg`` / ``phase_rad``;
 * optional ``coherence`` (0..1) and ``weight`` (>= 0).
 
+Units may also be stated in the header in brackets: ``f [Hz]`` or ``f [rad/s]``,
+``phase [deg]`` / ``phase [rad]``, ``mag [dB]``, and the response unit on ``re``, ``im`` or
+``mag``, e.g. ``f [Hz], mag [um/N], phase [deg]``.
+
 Transfers (``transfer``; signals of :mod:`cascade_tune.linear`):
 
 =============== ============================================ ============== ============
@@ -146,6 +150,31 @@ _COLUMNS = {"f_hz", "omega_rad_s", "re", "im", "mag", "mag_db", "phase_deg", "ph
             "coherence", "weight"}
 
 
+def _response_unit(name):
+    return lambda u: (name, u)
+
+
+#: header name with a unit in brackets -> (column, response unit or None)
+_HEADER_UNITS = {
+    "f": lambda u: ("f_hz", None) if u.lower() == "hz" else
+    ("omega_rad_s", None) if _norm_unit(u) == "rad/s" else (None, None),
+    "omega": lambda u: ("omega_rad_s", None) if _norm_unit(u) == "rad/s" else (None, None),
+    "phase": lambda u: ("phase_deg", None) if u.lower() in ("deg", "°") else
+    ("phase_rad", None) if u.lower() == "rad" else (None, None),
+    "mag": lambda u: ("mag_db", None) if u.lower() == "db" else ("mag", u),
+    "re": _response_unit("re"),
+    "im": _response_unit("im"),
+}
+
+
+def _header_cell(cell: str) -> tuple[str, str | None]:
+    """``"mag [um/N]"`` -> ``("mag", "um/N")``; ``"f_hz"`` -> ``("f_hz", None)``."""
+    m = re.match(r"^\s*([A-Za-z_]+)\s*[\[(]\s*(.+?)\s*[\])]\s*$", cell)
+    if m:
+        return m.group(1).lower(), m.group(2)
+    return cell.lower(), None
+
+
 def _split(line: str, delim: str | None) -> list[str]:
     return [c.strip() for c in (line.split(delim) if delim else line.split())]
 
@@ -201,7 +230,22 @@ def read_frf(path, transfer: str | None = None, unit: str | None = None) -> Meas
         raise MeasurementError(p, None, None, "no header line (e.g. 'f_hz, re, im')")
     h_line, h_text = header
     delim = next((d for d in ("\t", ",", ";") if d in h_text), None)
-    names = [c.lower() for c in _split(h_text, delim)]
+    names, header_unit = [], None
+    for j, cell in enumerate(_split(h_text, delim), start=1):
+        name, unit_j = _header_cell(cell)
+        if unit_j is not None:
+            if name not in _HEADER_UNITS:
+                raise MeasurementError(p, h_line, j, f"a unit in brackets is read for "
+                                       f"{sorted(_HEADER_UNITS)}, not {name!r}")
+            name, unit_j = _HEADER_UNITS[name](unit_j)
+            if name is None:
+                raise MeasurementError(p, h_line, j, f"unit {cell!r} not understood")
+            if unit_j is not None:
+                if header_unit not in (None, unit_j):
+                    raise MeasurementError(p, h_line, j, f"response unit {unit_j!r} differs "
+                                           f"from {header_unit!r} of another column")
+                header_unit = unit_j
+        names.append(name)
     for j, c in enumerate(names, start=1):
         if c not in _COLUMNS:
             raise MeasurementError(p, h_line, j, f"unknown column {c!r}; valid: "
@@ -235,6 +279,8 @@ def read_frf(path, transfer: str | None = None, unit: str | None = None) -> Meas
         raise MeasurementError(p, tr_line, None, f"unknown transfer {tr!r}; have "
                                f"{sorted(TRANSFERS)}")
     un, un_line = (unit, None) if unit is not None else meta.get("unit", (None, None))
+    if un is None and header_unit is not None:
+        un, un_line = header_unit, h_line
     scale = 1.0
     if un is not None:
         table = UNITS[tr]
