@@ -59,6 +59,7 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from .measured_plant import MECHANICAL_SIGNALS, electrical_ss, measured_mechanics
 from .params import Axis, CascadeGains, ControllerConfig
 from .plant import (
     NLSYS_OUTPUTS,
@@ -423,7 +424,7 @@ class LinearAxis:
         k_d = len(T)
         Delta = np.zeros((len(omega), k_d + len(mech_out), k_d + len(mech_in)), complex)
         Delta[:, np.arange(k_d), np.arange(k_d)] = np.exp(-1j * omega[:, None] * np.array(T))
-        Delta[:, k_d:, k_d:] = _measured_mechanics(self.plant_frd, self.axis.r, mech_out,
+        Delta[:, k_d:, k_d:] = measured_mechanics(self.plant_frd, self.axis.r, mech_out,
                                                    mech_in, omega)
         return lft(H, n_out, n_in, Delta)
 
@@ -491,7 +492,7 @@ class LinearAxis:
             if u not in have_in:
                 raise ValueError(f"model {name!r} needs the measured plant's response to {u}; "
                                  f"plant_frd has inputs {sorted(have_in)}")
-        _measured_mechanics(self.plant_frd, self.axis.r, mech_out, mech_in, None, name)
+        measured_mechanics(self.plant_frd, self.axis.r, mech_out, mech_in, None, name)
         self._cache[("mech", name)] = (mech_out, mech_in)
         ignore = tuple(u for u in spec.ignore if u != "F_L")
         return _Spec(("plant_el",) + tuple(b for b in spec.blocks if b != "plant"),
@@ -642,58 +643,11 @@ def linear_model(axis: Axis, gains: CascadeGains | None = None, *, rigid: bool =
     systems["compliance"] = _named(cas["x_t", "F_L"], "compliance")
     systems["compliance_acc"] = _named(cas["a_t", "F_L"], "compliance_acc")
     if plant_frd is not None:
-        blocks["plant_el"] = _electrical_ss(plant, x0, friction)
+        blocks["plant_el"] = electrical_ss(plant, x0, friction)
     return LinearAxis(axis=axis, gains=g, rigid=rigid, pade_order=n, delays=dl, x0=x0,
                       plant_frd=plant_frd,
                       plant=blocks["plant"], **systems, _blocks=blocks, _specs=specs,
                       _delay_blocks=delay_blocks)
-
-
-#: Plant outputs that a measured mechanics delivers (:func:`linear_model`, ``plant_frd``).
-MECHANICAL_SIGNALS = ("omega_m", "x_m", "x_t", "v_t", "a_t")
-
-
-def _electrical_ss(plant: AxisPlant, x0, friction: bool) -> ct.StateSpace:
-    """The dq rows of :func:`plant_ss` with the motor speed as an input: inputs ``u_d, u_q,
-    omega_m``, outputs ``i_d, i_q, M_M`` (for a measured mechanics)."""
-    A, B = linear_matrices(plant, x0, friction=friction)
-    C, _ = output_matrices(plant, x0)
-    i_w = 2 + plant.n_mass
-    Be = np.column_stack([B[:2, :2], A[:2, i_w]])
-    Ce = np.vstack([np.eye(2), C[6, :2]])
-    return ct.ss(A[:2, :2], Be, Ce, np.zeros((3, 3)), inputs=["u_d", "u_q", "omega_m"],
-                 outputs=["i_d", "i_q", "M_M"], states=["i_d", "i_q"], name="plant_el")
-
-
-def _measured_mechanics(frd, r: float, outputs, inputs, omega, model: str = ""):
-    """Rows ``outputs`` x columns ``inputs`` of the measured mechanics on ``omega``,
-    ``(n, len(outputs), len(inputs))``; ``omega=None`` only checks that they can be formed.
-
-    Derived: ``x_m = r omega_m/(j w)`` and back; ``v_t = j w x_t``, ``a_t = (j w)^2 x_t``
-    (or from ``v_t``, ``a_t``)."""
-    have = list(frd.output_labels)
-    u_idx = [list(frd.input_labels).index(u) for u in inputs]
-    # (source signal, power of j w, factor) per derivable output
-    rules = {"omega_m": [("omega_m", 0, 1.0), ("x_m", 1, 1.0 / r)],
-             "x_m": [("x_m", 0, 1.0), ("omega_m", -1, r)],
-             "x_t": [("x_t", 0, 1.0), ("v_t", -1, 1.0), ("a_t", -2, 1.0)],
-             "v_t": [("v_t", 0, 1.0), ("x_t", 1, 1.0), ("a_t", -1, 1.0)],
-             "a_t": [("a_t", 0, 1.0), ("x_t", 2, 1.0), ("v_t", 1, 1.0)]}
-    chosen = []
-    for y in outputs:
-        rule = next((rl for rl in rules[y] if rl[0] in have), None)
-        if rule is None:
-            raise ValueError(f"model {model!r} needs {y} of the plant; plant_frd has outputs "
-                             f"{have} (inputs {list(frd.input_labels)})")
-        chosen.append(rule)
-    if omega is None:
-        return None
-    data = np.moveaxis(np.asarray(frd.eval(omega, squeeze=False)), -1, 0)  # (n, out, in)
-    jw = 1j * np.asarray(omega, float)
-    out = np.empty((len(omega), len(outputs), len(inputs)), complex)
-    for i, (src, pw, fac) in enumerate(chosen):
-        out[:, i, :] = fac * jw[:, None] ** pw * data[:, have.index(src), :][:, u_idx]
-    return out
 
 
 def _connect(blocks, inputs, outputs, ignore=(), name=None) -> ct.StateSpace:
