@@ -1,6 +1,6 @@
 """Round trips of the FRF fit (issue 15's figures): prints, asserts nothing.
 
-    /work/venv/bin/python benchmarks/fit_round_trip.py [--runs N]
+    python benchmarks/fit_round_trip.py [--runs N]
 
 1. A known chain that is not the shipped one -> its mechanical FRF (2 Hz - 4 kHz, 400 points)
    with 2 % log-normal noise (seed 0) -> ``fit_axis`` from the shipped DNM 500 X axis:

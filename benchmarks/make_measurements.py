@@ -1,6 +1,6 @@
 """Write the synthetic, measured-style data sets of ``data/measurements/`` (run from the root).
 
-    /work/venv/bin/python benchmarks/make_measurements.py
+    python benchmarks/make_measurements.py
 
 Both are **synthetic** (no real machine was measured); their files say so and how:
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import importlib
 
-from ._toml import ParameterError, data_path  # noqa: F401
+from ._toml import CascadeTuneWarning, ParameterError, data_path  # noqa: F401
 from .params import (  # noqa: F401
     PMSM,
     Axis,
@@ -56,13 +56,13 @@ _LAZY = {
     "reproduce": "reproduce",
 }
 _SUBMODULES = {"tuning", "linear", "signals", "plots", "process", "mechanics", "drive",
-               "cosim", "experiment", "compare", "units", "paper", "plant", "motor", "fit",
-               "measurement"}
+               "cosim", "experiment", "compare", "units", "paper", "plant", "motor",
+               "outputs", "progress", "fit", "measurement"}
 
 __all__ = sorted(
-    ["ParameterError", "data_path", "PMSM", "Axis", "BallScrew", "CascadeGains",
-     "ControllerConfig", "Coupling", "Limits", "Machine", "Table", "load_machine", "clarke",
-     "inv_clarke", "park", "inv_park", "abc_to_dq", "dq_to_abc", *_LAZY]
+    ["ParameterError", "CascadeTuneWarning", "data_path", "PMSM", "Axis", "BallScrew",
+     "CascadeGains", "ControllerConfig", "Coupling", "Limits", "Machine", "Table", "load_machine",
+     "clarke", "inv_clarke", "park", "inv_park", "abc_to_dq", "dq_to_abc", *_LAZY]
 )
 
 

@@ -716,6 +716,12 @@ class SweepResult:
     results: list | None = None
     meta: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        keys = sorted({k for v in self.variants for k in v})
+        return (f"SweepResult({self.meta.get('experiment', '?')!r}, {len(self)} variants of "
+                f"{', '.join(keys) or '-'}, {len(self) - len(self.failed)} ok, "
+                f"{len(self.failed)} failed, {self.elapsed:.2f} s)")
+
     def __len__(self) -> int:
         return len(self.variants)
 
@@ -844,8 +850,8 @@ def sweep(
         Workers of the default pool (default ``os.cpu_count()``, at most one per variant);
         1 runs the variants in this process.
     progress : callable, optional
-        ``progress(done, total)`` after each finished variant, e.g. a
-        :class:`cascade_tune.progress.ProgressBar`.
+        ``progress(done, total)`` after each finished variant, e.g.
+        :func:`cascade_tune.progress.callback` of a tqdm bar.
     analyse : callable, optional
         ``analyse(result) -> dict`` run in the worker; its dict is pickled back. Default
         (None): :func:`summarize`; ``False``: no summary (e.g. with ``keep_results``).

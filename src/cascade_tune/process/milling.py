@@ -46,7 +46,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon
 
-from .._toml import ParameterError
+from .._toml import CascadeTuneWarning, ParameterError
 from . import _kernel
 from .cutter import Cutter
 from .forces import FORCE_MODELS, Kienzle, Material, forces_xy
@@ -70,7 +70,7 @@ class ProcessError(RuntimeError):
     stopped, a rapid move into material)."""
 
 
-class ProcessWarning(UserWarning):
+class ProcessWarning(CascadeTuneWarning):
     """Suspicious but simulable process (e.g. the cutter never engages)."""
 
 
@@ -497,6 +497,12 @@ class ProcessResult:
     block_steps: int
     block_start: np.ndarray
     block_seconds: np.ndarray
+
+    def __repr__(self) -> str:
+        t = self.t
+        return (f"ProcessResult({len(t)} steps, t {t[0]:.4g}..{t[-1]:.4g} s, "
+                f"{self.h.shape[1]} teeth, method {self.method!r}, force model "
+                f"{self.force_model!r}, |F| max {float(np.abs(self.F).max()):.4g} N)")
 
     @property
     def engaged(self) -> np.ndarray:
