@@ -25,7 +25,7 @@ import numpy as np
 
 import cascade_tune as cst
 from cascade_tune.compare import stepped_sine_grid, stepped_sine_mechanics
-from cascade_tune.fileio import atomic_write_text
+from cascade_tune.files import atomic_write
 from cascade_tune.fit import synthetic_measurement
 from cascade_tune.measurement import Measurement, write_frf
 
@@ -58,7 +58,9 @@ def main() -> None:
              "# (benchmarks/make_measurements.py); the DNM 500 X axis with these values.",
              'machine = "dnm500"', 'axis = "x"', "", "[parameters]"]
     lines += [f'"{k}" = {v!r}' for k, v in TRUTH.items()]
-    print("wrote", atomic_write_text(OUT / "synthetic_x_truth.toml", "\n".join(lines) + "\n"))
+    with atomic_write(OUT / "synthetic_x_truth.toml") as fh:
+        fh.write("\n".join(lines) + "\n")
+    print("wrote", OUT / "synthetic_x_truth.toml")
     fs = stepped_sine_grid(5.0, 2500.0, 60)
     fr = stepped_sine_mechanics(x, fs)
     how = ["SYNTHETIC DATA - not measured on a machine.",

@@ -180,6 +180,7 @@ def test_shipped_synthetic_data_fit_recovers_its_truth(x):
     coherence weights: every value of its truth within 2 reported sigma."""
     m = read_frf(DATA / "synthetic_x_mechanics.csv")
     assert "SYNTHETIC" in m.comments[0]
+    assert np.array_equal(read_frf("synthetic_x_mechanics").H, m.H)  # bare name: shipped
     truth = tomllib.loads((DATA / "synthetic_x_truth.toml").read_text())["parameters"]
     res = fit_axis(m, cst.load_machine("dnm500"), "x")
     for p, v in truth.items():

@@ -40,7 +40,7 @@ from cascade_tune.tuning import assess, tune
 QUICK = bool(os.environ.get("CASCADE_TUNE_NB_QUICK"))  # set by the test suite
 machine = cst.load_machine("dnm500")
 x = machine.axes["x"]
-m = read_frf(data_path("measurements", "synthetic_x_mechanics.csv"))
+m = read_frf("synthetic_x_mechanics")  # a shipped data set (bare name); or a path to yours
 print("\\n".join(m.comments))
 print(m.frd.input_labels, "->", m.frd.output_labels, f"{len(m.omega)} points, "
       f"{m.f_hz[0]:.0f} Hz - {m.f_hz[-1]:.0f} Hz")

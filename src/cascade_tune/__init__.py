@@ -54,10 +54,13 @@ _LAZY = {
     **dict.fromkeys(["cosimulate", "CosimResult"], "cosim"),
     **dict.fromkeys(["sweep", "SweepResult"], "sweep"),
     "reproduce": "reproduce",
+    **dict.fromkeys(["CascadeTuneError", "InputError", "UsageError", "OutputError",
+                     "RunError"], "errors"),
+    "ProgramError": "process",
 }
 _SUBMODULES = {"tuning", "linear", "signals", "plots", "process", "mechanics", "drive",
                "cosim", "experiment", "compare", "units", "paper", "plant", "motor",
-               "outputs", "progress", "fit", "measurement"}
+               "outputs", "progress", "errors", "files", "plausible", "fit", "measurement"}
 
 __all__ = sorted(
     ["ParameterError", "CascadeTuneWarning", "data_path", "PMSM", "Axis", "BallScrew",

@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 import scipy.optimize
 
+from .errors import InputError
 from .linear import linear_model, ss_frequency_response
 from .measurement import TRANSFERS, Measurement, read_frf
 from .params import Axis, Machine, ParameterError, get_path, load_machine
@@ -70,7 +71,7 @@ _COHERENCE_FLOOR = 1e-4
 _NP_TO_DB = 20 / math.log(10)
 
 
-class FitError(ValueError):
+class FitError(InputError):
     """A fit request is invalid (unknown parameter, bad weights, transfer not modelled)."""
 
 
@@ -580,10 +581,10 @@ def write_fitted_machine(res: FitResult, source, out_path) -> Path:
     axis' own table (added if missing), so that other axes keep theirs. Comments and layout
     are kept. The written file is read back and checked against the fitted values.
     """
-    from .fileio import atomic_write_text
+    from .files import atomic_write, read_text
 
     src = Path(source)
-    lines = src.read_text(encoding="utf-8").splitlines()
+    lines = read_text(src).splitlines()
     ax = res.axis.name
     fixed = res.extras.get("fixed", {})
     want = {**res.values, **fixed}
@@ -652,4 +653,6 @@ def write_fitted_machine(res: FitResult, source, out_path) -> Path:
         if get_path(check, p) != v:
             raise FitError(f"{src}: {p} not writable into this file's layout (read back "
                            f"{get_path(check, p)!r}, fitted {v!r})")
-    return atomic_write_text(out_path, text)
+    with atomic_write(out_path) as fh:
+        fh.write(text)
+    return Path(out_path)

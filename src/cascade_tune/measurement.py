@@ -46,6 +46,9 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError
+from .files import atomic_write, read_text, resolve_input
+
 __all__ = ["MeasurementError", "Measurement", "read_frf", "write_frf", "TRANSFERS", "UNITS"]
 
 #: transfer -> (input signal, output signal, SI unit of the response)
@@ -65,7 +68,7 @@ UNITS = {
 }
 
 
-class MeasurementError(ValueError):
+class MeasurementError(InputError):
     """A measurement file is invalid; the message names the file, the line and the column.
 
     Attributes
@@ -189,6 +192,8 @@ def read_frf(path, transfer: str | None = None, unit: str | None = None) -> Meas
     Parameters
     ----------
     path : str or Path
+        A file, or the bare name of a shipped data set (``data/measurements/<name>.csv``,
+        e.g. ``"synthetic_x_mechanics"``).
     transfer : str, optional
         ``mechanics``, ``speed_closed`` or ``compliance``; default the file's
         ``# transfer:`` line.
@@ -200,13 +205,9 @@ def read_frf(path, transfer: str | None = None, unit: str | None = None) -> Meas
     MeasurementError
         Naming the file, line and column of the first problem.
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise MeasurementError(p, None, None, "file not found") from None
-    except UnicodeDecodeError as e:
-        raise MeasurementError(p, None, None, f"not a text file ({e.reason})") from None
+    p = resolve_input(path, "measurements", ".csv",
+                      error=lambda msg: MeasurementError(path, None, None, msg))
+    text = read_text(p, error=lambda msg: MeasurementError(p, None, None, msg))
     meta: dict[str, tuple[str, int]] = {}
     comments = []
     header = None
@@ -345,8 +346,6 @@ def read_frf(path, transfer: str | None = None, unit: str | None = None) -> Meas
 
 def write_frf(path, m: Measurement, comments=()) -> Path:
     """Write a measurement as CSV (``f_hz, re, im[, coherence][, weight]``, SI), atomically."""
-    from .fileio import atomic_write_text
-
     cols = ["f_hz", "re", "im"] + [c for c in ("coherence", "weight")
                                    if getattr(m, c) is not None]
     lines = [f"# {c}" for c in comments]
@@ -355,4 +354,6 @@ def write_frf(path, m: Measurement, comments=()) -> Path:
     for i, f in enumerate(m.f_hz):
         vals = [f, H[i].real, H[i].imag] + [getattr(m, c)[i] for c in cols[3:]]
         lines.append(", ".join(f"{v:.10g}" for v in vals))
-    return atomic_write_text(path, "\n".join(lines) + "\n")
+    with atomic_write(path) as fh:
+        fh.write("\n".join(lines) + "\n")
+    return Path(path)

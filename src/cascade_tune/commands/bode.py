@@ -74,7 +74,7 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from .. import paper
+    from .. import paper, plots
     from ..linear import default_omega, linear_model
     from ..tuning import kv_study
 
@@ -109,7 +109,7 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
         for f_c, _ in mg[key].crossovers:
             ax_mag.axvline(f_c, color=line.get_color(), ls=":", lw=0.8)
     p = out / f"bode_open_{name}.png"
-    fig.savefig(p, dpi=120)
+    plots.save(fig, p, dpi=120)
     plt.close(fig)
     paths.append(p)
 
@@ -123,7 +123,7 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
                         title=f"Closed loops, axis {name}")
     _fit_bode_axes(cplt)
     p = out / f"bode_closed_{name}.png"
-    fig.savefig(p, dpi=120)
+    plots.save(fig, p, dpi=120)
     plt.close(fig)
     paths.append(p)
 
@@ -164,23 +164,25 @@ def bode_figures(axis, out_dir, kv_factors=(0.5, 1.0, 2.0), f_min=0.5, f_max=200
     fig.subplots_adjust(bottom=0.08 + 0.022 * (len(rows) + 1))
     fig.text(0.02, 0.01, txt, va="bottom", fontsize=7, family="monospace")
     p = out / f"compliance_{name}.png"
-    fig.savefig(p, dpi=120)
+    plots.save(fig, p, dpi=120)
     plt.close(fig)
     paths.append(p)
     return paths
 
 
 def run(args) -> int:
+    from ..errors import UsageError
+    from ..files import check_output_folder
     from ..params import load_machine
 
     try:
         factors = tuple(float(v) for v in args.kv_factors.split(",") if v.strip())
     except ValueError:
-        print(f"cascade-tune bode: error: --kv-factors must be numbers, got {args.kv_factors!r}")
-        return 2
-    if not factors or any(k <= 0 for k in factors):
-        print("cascade-tune bode: error: --kv-factors must be positive")
-        return 2
+        raise UsageError("--kv-factors", f"must be numbers, got {args.kv_factors!r}") from None
+    if not factors or not all(0 < k < 1e3 for k in factors):
+        raise UsageError("--kv-factors", f"must be positive multiples (< 1000), got "
+                         f"{args.kv_factors!r}")
+    check_output_folder(args.out)
     m = load_machine(args.machine)
     written, margins = {}, {}
     for n, ax in select_axes(m, args.axis).items():

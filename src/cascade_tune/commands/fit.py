@@ -10,11 +10,12 @@ of one axis (:func:`cascade_tune.fit.fit_axis`) and writes to ``--out DIR``:
 ``--json`` prints the fitted values, standard deviations, identifiability, correlations and
 the fit residual (RMS dB, max dB, RMS deg) (:meth:`cascade_tune.fit.FitResult.as_dict`)
 plus ``files``. Exit status 0; 2 for bad input (the message names file and line/key).
+``--out`` is checked before the fit and replaced as a whole at the end
+(:class:`cascade_tune.files.OutputDir`); the measurement may be a path or the bare name of a
+shipped data set (``synthetic_x_mechanics``).
 """
 
 from __future__ import annotations
-
-import sys
 
 from . import emit_json
 
@@ -45,38 +46,32 @@ def add_parser(p) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .._toml import resolve_data_file
-    from ..fit import FitError, fit_axis, plot_fit, write_fitted_machine
-    from ..measurement import MeasurementError, read_frf
+    from ..files import output_dir
+    from ..fit import fit_axis, plot_fit, write_fitted_machine
+    from ..measurement import read_frf
     from ..params import load_machine
 
-    try:
-        m = read_frf(args.measurement, transfer=args.transfer, unit=args.unit)
-        source = resolve_data_file(args.machine, "machines")
-        machine = load_machine(source)
-        f_range = None
-        if args.f_min is not None or args.f_max is not None:
-            f_range = (args.f_min or 0.0, args.f_max or float("inf"))
+    m = read_frf(args.measurement, transfer=args.transfer, unit=args.unit)
+    machine = load_machine(args.machine)
+    f_range = None
+    if args.f_min is not None or args.f_max is not None:
+        f_range = (args.f_min or 0.0, args.f_max or float("inf"))
+    # checked before the fit; written into a staging folder that replaces --out at the end
+    with output_dir(args.out) as od:
         res = fit_axis(m, machine, args.axis, args.free, weights=args.weights,
                        f_range=f_range, segments=args.segments)
-        out = Path(args.out)
-        toml = write_fitted_machine(res, source, out / "machine.toml")
-    except (MeasurementError, FitError) as e:
-        print(f"cascade-tune fit: error: {e}", file=sys.stderr)
-        return 2
-    fig = plot_fit(res)
-    png = out / f"fit_{res.axis.name}.png"
-    fig.savefig(png, dpi=120)
-    plt.close(fig)
+        toml = write_fitted_machine(res, machine.source, od.path / "machine.toml")
+        fig = plot_fit(res)
+        png = od.path / f"fit_{res.axis.name}.png"
+        fig.savefig(png, dpi=120)
+        plt.close(fig)
     rep = res.as_dict()
-    rep["files"] = [str(toml), str(png)]
+    rep["files"] = [str(od.final_path(toml)), str(od.final_path(png))]
     if args.json:
         emit_json(rep)
         return 0

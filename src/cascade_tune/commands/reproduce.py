@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 import textwrap
 
-from . import emit_json
+from . import emit_json, warn
 
 #: Column widths of the console table (characters); longer cells wrap.
 _WIDTHS = {"quantity": 34, "paper": 14, "ours": 30, "deviation": 18, "verdict": 14}
@@ -62,6 +62,7 @@ def run(args) -> int:
 
     rep = reproduce(args.out, quick=args.quick, experiment=args.experiment,
                     workers=args.workers, progress=say)
+    warn(args, rep.warnings)
     if args.json:
         d = rep.as_dict()
         emit_json({k: d[k] for k in ("rows", "counts", "not_run", "tables", "thresholds",

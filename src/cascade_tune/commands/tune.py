@@ -50,7 +50,7 @@ def add_parser(p) -> None:
                    help="phase-margin floor of speed and position loop, deg (default 20)")
     p.add_argument("--min-gain-margin", type=float, default=1.5,
                    help="gain-margin floor of speed and position loop (default 1.5)")
-    p.add_argument("-a", type=float, default=2.0,
+    p.add_argument("-a", type=float, default=None,
                    help="with --retune: symmetrical-optimum parameter a (default 2)")
 
 
@@ -89,9 +89,20 @@ def _fmt(v, spec):
 
 
 def run(args) -> int:
+    from ..errors import UsageError
     from ..params import load_machine
     from ..tuning import TuningError
 
+    retune = args.retune or args.damping is not None or args.pole_hz is not None
+    for opt, v in (("--resonance-hz", args.resonance_hz), ("-a", args.a)):
+        if v is not None and not retune:
+            raise UsageError(opt, "only has an effect with --retune (or --damping, --pole-hz)")
+    for opt, v in (("--resonance-hz", args.resonance_hz), ("--pole-hz", args.pole_hz)):
+        if v is not None and not 0.1 <= v <= 1e4:
+            raise UsageError(opt, f"must be 0.1 .. 1e4 Hz, got {v!r}")
+    if args.a is not None and not 1 < args.a < 100:
+        raise UsageError("-a", f"must be > 1 and < 100, got {args.a!r}")
+    args.a = 2.0 if args.a is None else args.a
     try:
         rep = tune_report(load_machine(args.machine), args.axis, args.retune,
                           args.resonance_hz, args.a, damping=args.damping, pole_hz=args.pole_hz,
