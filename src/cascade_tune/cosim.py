@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import njit
+from .disturbances import force_factor
 from .drive import CP_r, DriveModel, axis_step, drive_model
 from .experiment import Experiment
 from .process import MillingProcess, ReferenceProcess, process_step
@@ -37,7 +38,7 @@ __all__ = ["cosimulate", "CosimResult"]
 
 
 @njit(cache=True)
-def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, ideal,
+def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, fscale, ideal,
                  xX, csX, pkX, JX, kX, dX, A0X, B0X, PhiX, G0X, G1X, cpX, wX, recX,
                  xY, csY, pkY, JY, kY, dY, A0Y, B0Y, PhiY, G0Y, G1Y, cpY, wY, recY,
                  seg, bin_ptr, bin_seg, core, wpar, phi0, r_tooth, coef, a_p,
@@ -62,6 +63,8 @@ def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, ideal,
                               phi0, r_tooth, coef, a_p, H[i], FT[i], touched)
         if not (math.isfinite(fx) and math.isfinite(fy)):
             return i, 1
+        fx *= fscale[i]  # stochastic force variation (disturbances.ForceNoise); 1 when off
+        fy *= fscale[i]
         F[i, 0] = fx
         F[i, 1] = fy
         if not ideal:
@@ -160,6 +163,9 @@ def cosimulate(
     if gains is not None or kv is not None:
         exp = exp.with_gains(gains, **({"kv": kv} if kv is not None else {}))
     exp = exp.with_window(t_start, t_end)
+    dist = exp.disturbances
+    if dist.start == "rest":  # drives start at rest at the first section (no warm-up)
+        exp = exp.with_window(warmup=0.0)
     sp = exp.setpoints
     dt = exp.dt
     proc_setup = exp.process
@@ -176,11 +182,13 @@ def cosimulate(
     vxr, vyr = np.ascontiguousarray(sp.vx[:k_end]), np.ascontiguousarray(sp.vy[:k_end])
     psi = np.ascontiguousarray(sp.psi[:k_end])
     spin = np.ascontiguousarray(sp.spindle_dir[:k_end].astype(np.float64))
-    # ---- the two drives, starting in steady motion at the set-point of step k_cut
+    fscale = force_factor(dist.force_noise, k_end, dt, dist.seed)
+    # ---- the two drives, starting in steady motion (or at rest) at the set-point of k_cut
     dms = {}
-    for name, ref, vref in (("x", xr, vxr), ("y", yr, vyr)):
-        dm = drive_model(exp.axes[name], dt=dt)
-        dm.set_initial(ref[k_cut], vref[k_cut], 0.0, steady=vref[k_cut] != 0.0)
+    for i, (name, ref, vref) in enumerate((("x", xr, vxr), ("y", yr, vyr))):
+        dm = drive_model(exp.axes[name], dt=dt, disturbances=dist, axis_index=i)
+        dm.set_initial(ref[k_cut], vref[k_cut], 0.0,
+                       steady=vref[k_cut] != 0.0 and dist.start == "steady")
         dms[name] = dm
     n_run = n_all - k_cut
     # Before the drives start, the TCP runs on the set-point shifted by the steady following
@@ -204,7 +212,7 @@ def cosimulate(
     while b < n_all:
         if method == "reference" and b >= k_cut:
             _reference_steps(b, n_all, ideal, xr, vxr, yr, vyr, psi, spin, dms, AX, AY,
-                             H, FT, F, tcp, proc)
+                             H, FT, F, tcp, proc, fscale)
             break
         e = min(n_all, b + N, k_cut if b < k_cut else n_all)
         is_ideal = ideal or b < k_cut
@@ -225,7 +233,7 @@ def cosimulate(
             xb, yb = (xr_pre, yr_pre) if is_ideal else (xr, yr)
             done, status = _cosim_block(
                 b, e - b, xb[b:e], vxr[b:e], yb[b:e], vyr[b:e], psi[b:e], spin[b:e],
-                is_ideal, AX[0], AX[1], *AX[2:13], AX[13][b:e],
+                fscale[b:e], is_ideal, AX[0], AX[1], *AX[2:13], AX[13][b:e],
                 AY[0], AY[1], *AY[2:13], AY[13][b:e],
                 *win, phi0, r_tooth, coef, a_p, H[b:e], FT[b:e], F[b:e], tcp[b:e], touched)
             if status != 1:
@@ -276,7 +284,7 @@ def _precut(proc, sp, x, y, psi, spin, k_cut, dt, enabled) -> int:
 
 
 def _reference_steps(k0, k1, ideal, xr, vxr, yr, vyr, psi, spin, dms, AX, AY, H, FT, F, tcp,
-                     proc):
+                     proc, fscale):
     """Steps k0..k1-1 by the literal path: one Python iteration per step."""
     ref = ReferenceProcess(proc, polygon=proc.polygon, previous=proc.last_sample)
     for k in range(k0, k1):
@@ -286,6 +294,7 @@ def _reference_steps(k0, k1, ideal, xr, vxr, yr, vyr, psi, spin, dms, AX, AY, H,
             tx, ty = dms["x"].x_table, dms["y"].x_table
         tcp[k] = tx, ty
         H[k], FT[k], F[k] = ref.step(tx, ty, psi[k], spin[k])
+        F[k] *= fscale[k]
         if not ideal:
             for name, A, f, ref_, v_ in (("x", AX, F[k, 0], xr, vxr), ("y", AY, F[k, 1], yr, vyr)):
                 dm = dms[name]
@@ -322,6 +331,7 @@ def _assemble(exp, dms, sp, k0, k1, AX, AY, H, FT, F, tcp, proc, ideal, N, block
         "complete": complete, "t_start": exp.t_start, "t_end": exp.t_end,
         "warmup": exp.warmup, "sections": {k: list(v) for k, v in exp.sections.items()},
         "block_steps": N, "force_model": exp.process.force_model,
+        "disturbances": exp.disturbances.active,
         "gains": {name: {k: getattr(exp.axes[name].gains, k)
                          for k in ("kv", "kp", "ti", "kp_i", "ti_i")} for name in ("x", "y")},
         "block_start": bs[:, 0].astype(int).tolist(), "block_seconds": bs[:, 1].tolist(),

@@ -36,7 +36,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from . import disturbances as _dist
 from ._jit import njit
+from .disturbances import measured_angle, measured_currents, measured_speed, ripple_torque
 from .params import Axis, CascadeGains
 from .plant import (
     PK_M_PF,
@@ -76,7 +78,7 @@ CP_SIZE = 27
  CS_sat) = range(13)
 CS_BUF = 13  # delay line: 2 * MAX_DELAY slots (alpha, beta), oldest first
 MAX_DELAY = 4
-CS_SIZE = CS_BUF + 2 * MAX_DELAY
+CS_SIZE = CS_BUF + 2 * MAX_DELAY + _dist.DS_SIZE  # + states of the sensor models (last)
 
 #: Recorded per-step signals after the N positions and N speeds (see :func:`signal_names`).
 DRIVE_SIGNALS = ("i_d", "i_q", "u_d", "u_q", "M_M", "a_table", "e_x", "omega_ref", "M_ref",
@@ -115,11 +117,12 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
         cs[CS_wref] = x_ref
     elif k % int(cp[CP_np]) == 0:
         i_fb = 2 + N - 1 if cp[CP_fbtab] > 0.5 else 2
-        ex = x_ref - r * x[i_fb]
+        ex = x_ref - r * measured_angle(x[i_fb], cp)
         cs[CS_ex] = ex
         cs[CS_wref] = (cp[CP_kv] * ex + cp[CP_kffv] * v_ref) / r
     if k % int(cp[CP_ns]) == 0:
-        wf = cs[CS_wf] + cp[CP_alpha] * (w - cs[CS_wf])
+        w_m = measured_speed(x[2], w, cp[CP_Ts], cp, cs)
+        wf = cs[CS_wf] + cp[CP_alpha] * (w_m - cs[CS_wf])
         cs[CS_wf] = wf
         ew = cs[CS_wref] - wf
         M = cp[CP_kp] * (ew + cs[CS_Iw] / cp[CP_ti])
@@ -136,8 +139,7 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
         cs[CS_iqref] = M / cp[CP_kT]
         cs[CS_sat] = sat
     if k % int(cp[CP_nc]) == 0:
-        i_d = x[0]
-        i_q = x[1]
+        i_d, i_q = measured_currents(k, x[0], x[1], p * measured_angle(x[2], cp), cp)
         we = p * w
         ed = -i_d
         eq = cs[CS_iqref] - i_q
@@ -220,6 +222,7 @@ def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f, g0, g1, 
     u[1] = -s * cs[CS_ua] + c * cs[CS_ub]
     u[2] = F_L
     _nonlinear_rest(x, pk, J, g0)
+    g0[2 + N] += ripple_torque(x[2], x[1], p, cp) / J[0]
     for j in range(n):  # f = B0 u + g0
         f[j] = g0[j] + B0[j, 0] * u[0] + B0[j, 1] * u[1] + B0[j, 2] * u[2]
     for i in range(n):
@@ -228,6 +231,7 @@ def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f, g0, g1, 
             acc += Phi[i, j] * x[j] + G0[i, j] * f[j]
         xp[i] = acc
     _nonlinear_rest(xp, pk, J, g1)
+    g1[2 + N] += ripple_torque(xp[2], xp[1], p, cp) / J[0]
     inv_dt = 1.0 / cp[CP_dt]
     for j in range(n):
         f[j] = (g1[j] - g0[j]) * inv_dt
@@ -388,7 +392,7 @@ class DriveModel:
 def controller_vector(axis: Axis, gains: CascadeGains, dt: float) -> np.ndarray:
     """Pack gains, limits and sampling of the cascade for the compiled controller."""
     c, m, lim = axis.control, axis.motor, axis.limits
-    cp = np.zeros(CP_SIZE)
+    cp = np.zeros(CP_SIZE + _dist.DP_SIZE)  # disturbance block last (disturbances.pack)
 
     def ratio(T, name):
         n = round(T / dt)
@@ -419,8 +423,13 @@ def controller_vector(axis: Axis, gains: CascadeGains, dt: float) -> np.ndarray:
 
 
 def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
-                rigid: bool = False, mode: str = "position") -> DriveModel:
+                rigid: bool = False, mode: str = "position", disturbances=None,
+                axis_index: int = 0) -> DriveModel:
     """Assemble the discrete nonlinear axis (module docstring) for fixed step ``dt``.
+
+    ``disturbances`` (:class:`cascade_tune.disturbances.Disturbances`) switches on the
+    encoder, current-sensor and torque-ripple models of this axis; ``axis_index`` makes its
+    random stream differ from the other axis'.
 
     ``mode="speed"`` opens the position loop: the set-point input is then the motor speed
     reference ``omega*`` in rad/s (a speed-controlled drive; used for speed-loop FRFs).
@@ -449,6 +458,7 @@ def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
         raise ValueError(f"mode must be 'position' or 'speed', got {mode!r}")
     cp = controller_vector(axis, gains, dt)
     cp[CP_speed_mode] = 1.0 if mode == "speed" else 0.0
+    cp[-_dist.DP_SIZE:] = _dist.pack(disturbances, axis.motor.k_T, axis_index)
     dm = DriveModel(axis=axis, gains=gains, plant=plant, dt=dt, A0=A0, B0=B0, Phi=Phi, G0=G0,
                     G1=G1, cp=cp, x=np.zeros(plant.n_states), cs=np.zeros(CS_SIZE))
     dm.set_initial()

@@ -19,10 +19,15 @@ An experiment file (``data/experiments/*.toml``) holds the ``[process]`` tables 
     warmup = 0.3             # s simulated before `start` and not analysed (see below)
     window_margin = 50e-6    # m, TCP deviation allowed around the set-point within a block
 
-Warm-up: the material removed before ``start - warmup`` is cut with ideal axes (the TCP on the
+    [disturbances]           # optional disturbance and sensor models, all off by default
+    start = "steady"         #   (cascade_tune.disturbances; "rest": drives start at rest)
+
+Warm-up (``[disturbances] start = "steady"``, the default): the material removed before ``start - warmup`` is cut with ideal axes (the TCP on the
 set-point); then the axes start in steady motion at the set-point velocity, and the cutting
 force, switched on at that instant, excites a transient of the closed loops that has decayed
-after ``warmup`` (closed-loop poles ~25 Hz, damping ~0.5: ~30 ms time constant).
+after ``warmup`` (closed-loop poles ~25 Hz, damping ~0.5: ~30 ms time constant). With
+``start = "rest"`` the drives start at rest at the set-point of the first section, as a
+program started there would (no warm-up; the start transient lies in the analysed window).
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ._toml import ParameterError, build, field
+from .disturbances import Disturbances, load_disturbances
 from .params import CascadeGains, Machine, load_machine
 from .process import ProcessSetup, load_process_setup
 from .process.toolpath import SetPoints
@@ -87,6 +93,8 @@ class Experiment:
         Co-simulated time before ``t_start``, s.
     sections : dict
         Label -> (t_start, t_end) of each section, s.
+    disturbances : Disturbances
+        Optional disturbance and sensor models (default: all off).
     """
 
     name: str
@@ -100,6 +108,7 @@ class Experiment:
     window_margin: float
     sections: dict
     source: str
+    disturbances: Disturbances = Disturbances()
 
     @property
     def dt(self) -> float:
@@ -132,6 +141,13 @@ class Experiment:
         (``with_axes(**{"table.mu": 0.0})``)."""
         return dataclasses.replace(
             self, axes={k: a.replace(**changes) for k, a in self.axes.items()})
+
+    def with_disturbances(self, disturbances: Disturbances | None = None,
+                          **changes) -> Experiment:
+        """A copy with other disturbance models (a :class:`Disturbances`, and/or changed
+        fields, e.g. ``with_disturbances(encoder=Encoder(8192))``)."""
+        d = disturbances if disturbances is not None else self.disturbances
+        return dataclasses.replace(self, disturbances=dataclasses.replace(d, **changes))
 
     def with_window(self, t_start: float | None = None, t_end: float | None = None,
                     warmup: float | None = None) -> Experiment:
@@ -201,4 +217,5 @@ def load_experiment(path: str | Path = "paper_2022") -> Experiment:
         name=setup.name, process=setup, machine=machine, axes=axes, setpoints=sp,
         t_start=t_start, t_end=t_end, warmup=min(cspec.warmup, t_start),
         window_margin=cspec.window_margin, sections=sections, source=str(file),
+        disturbances=load_disturbances(extra.get("disturbances"), file),
     )

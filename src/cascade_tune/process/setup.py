@@ -59,7 +59,7 @@ from .workpiece import Workpiece
 __all__ = ["ProcessSetup", "load_process_setup", "PASSTHROUGH_TABLES"]
 
 #: Top-level tables of an experiment file that the process loader leaves to others.
-PASSTHROUGH_TABLES = ("machine", "gains", "cosim", "paper")
+PASSTHROUGH_TABLES = ("machine", "gains", "cosim", "paper", "disturbances")
 
 
 @dataclass(frozen=True)
