@@ -22,12 +22,13 @@ An experiment file (``data/experiments/*.toml``) holds the ``[process]`` tables 
     [disturbances]           # optional disturbance and sensor models, all off by default
     start = "steady"         #   (cascade_tune.disturbances; "rest": drives start at rest)
 
-Warm-up (``[disturbances] start = "steady"``, the default): the material removed before ``start - warmup`` is cut with ideal axes (the TCP on the
-set-point); then the axes start in steady motion at the set-point velocity, and the cutting
-force, switched on at that instant, excites a transient of the closed loops that has decayed
-after ``warmup`` (closed-loop poles ~25 Hz, damping ~0.5: ~30 ms time constant). With
-``start = "rest"`` the drives start at rest at the set-point of the first section, as a
-program started there would (no warm-up; the start transient lies in the analysed window).
+Warm-up (``[disturbances] start = "steady"``, the default): the material removed before ``start
+- warmup`` is cut with ideal axes (the TCP on the set-point); then the axes start in steady
+motion at the set-point velocity, and the cutting force, switched on at that instant, excites a
+transient of the closed loops that has decayed after ``warmup`` (closed-loop poles ~25 Hz,
+damping ~0.5: ~30 ms time constant). With ``start = "rest"`` the drives start at rest at the
+set-point of the first section, as a program started there would (no warm-up; the start
+transient lies in the analysed window).
 """
 
 from __future__ import annotations
