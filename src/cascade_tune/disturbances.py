@@ -148,8 +148,9 @@ class CurrentSensor:
 
     def offset_vector(self) -> float:
         """``|Clarke(o_a, o_b, o_c)|``, A: the amplitude of the dq error at ``f_e``."""
-        a, b, c = self.offset
-        return math.hypot(2.0 / 3.0 * (a - 0.5 * (b + c)), (b - c) / math.sqrt(3.0))
+        from .transforms import clarke
+
+        return float(np.hypot(*clarke(self.offset)))
 
 
 @dataclass(frozen=True)

@@ -541,6 +541,7 @@ def simulate_axis(
     *,
     steady_start: bool | None = None,
     rigid: bool = False,
+    disturbances=None,
     chunk: int = 20000,
 ) -> SimResult:
     """Simulate one controlled feed axis at fixed step ``dt``.
@@ -563,6 +564,8 @@ def simulate_axis(
         Start in steady motion at ``v*(0)`` instead of at rest. Default: only when
         ``velocity`` is given and ``v*(0) != 0`` (a numerically differentiated step is never
         taken for a motion).
+    disturbances : Disturbances, optional
+        Encoder, current-sensor and torque-ripple models (:mod:`cascade_tune.disturbances`).
 
     Returns
     -------
@@ -584,7 +587,7 @@ def simulate_axis(
     xr = _as_series(setpoint, t, "setpoint")
     vr = np.gradient(xr, dt) if velocity is None else _as_series(velocity, t, "velocity")
     F = _as_series(load_force, t, "load_force")
-    dm = drive_model(axis, gains, dt, rigid=rigid)
+    dm = drive_model(axis, gains, dt, rigid=rigid, disturbances=disturbances)
     if steady_start is None:
         steady_start = velocity is not None and vr[0] != 0.0
     dm.set_initial(xr[0], vr[0] if steady_start else 0.0, F[0], steady=steady_start)
