@@ -1,0 +1,370 @@
+"""What could make the 19.4 Hz line? A study of disturbance hypotheses against the paper's
+observations (Sect. 4, Figs. 8-9).
+
+Each :class:`Hypothesis` is one set of the models of :mod:`cascade_tune.disturbances` (and the
+cutter's runout), at the upper end of its plausible range for a machine of this class
+(``plausible=True``) or scaled beyond it (``multiple`` times the plausible value) to find what
+would be needed. Each is co-simulated by :func:`cascade_tune.sweep.sweep` at the K_v values
+:data:`KV_FACTORS` x the tuned K_v and summarised by :func:`cascade_tune.sweep.summarize`
+(section A, the paper's envelope: one spline knot per carrier period). Measured per axis:
+
+(a) ``line_above_floor``: a line within 19.4 +- 1 Hz of the envelope spectrum and its ratio
+    to the local floor (median of the spectrum within :data:`FLOOR_HALF_WIDTH_HZ` of 19.4 Hz
+    outside +-2 Hz of it); a line counts when the ratio is >= :data:`LINE_FLOOR_RATIO`;
+(b) ``falls_with_kv``: its amplitude decreases monotonically over the K_v values, by at
+    least :data:`TREND_MIN_CHANGE` of its first value in all (null without a line);
+(c) ``ft_rises_with_kv``: the lines at f_t and 2 f_t rise monotonically, by at least
+    :data:`TREND_MIN_CHANGE` in all (the clean model's 2 f_t line rises ~1 % over K_v x 4);
+(d) ``stays_at_dt_half``: at dt/2 the line is still there (ratio >= LINE_FLOOR_RATIO)
+    within :data:`DT_SHIFT_TOL_HZ` of its frequency (an alias of the sampling moves or
+    vanishes); null where there is no line to check.
+
+The verdict ``explains all`` needs (a)-(d) on one axis. No model becomes a default because it
+matches: the study only reports.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import paper
+from .disturbances import (
+    PLAUSIBLE,
+    CurrentSensor,
+    Disturbances,
+    Encoder,
+    ForceNoise,
+    TorqueRipple,
+    eccentric_runout,
+)
+from .experiment import Experiment
+from .sweep import summarize, sweep
+
+__all__ = ["Hypothesis", "default_hypotheses", "run_study", "evaluate", "LINE_FLOOR_RATIO",
+           "KV_FACTORS"]
+
+#: A line is a local maximum within 19.4 +- TOL of at least this ratio to the local floor.
+LINE_FLOOR_RATIO = 3.0
+#: Half-width of the search for the line, Hz.
+TOL_HZ = 1.0
+#: Local floor: median of the envelope spectrum within this distance of 19.4 Hz (Hz) ...
+FLOOR_HALF_WIDTH_HZ = 8.0
+#: ... outside this distance (the line's own bins), Hz.
+FLOOR_EXCLUDE_HZ = 2.0
+#: A trend over the K_v range: monotone and a total relative change of at least this.
+TREND_MIN_CHANGE = 0.005
+#: At dt/2 the line must stay within this distance of its frequency, Hz.
+DT_SHIFT_TOL_HZ = 0.5
+#: K_v of the study as multiples of the tuned value (the reproduction's K_v range).
+KV_FACTORS = (0.5, 1.0, 2.0)
+#: Multiples of the plausible value tried to find what a model would need.
+ESCALATION = (3.0, 10.0, 30.0, 100.0)
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One candidate cause: models at stated values.
+
+    Attributes
+    ----------
+    name : str
+    disturbances : Disturbances
+    runout : tuple of float or None
+        Radial runout per insert, m (the cutter's ``runout``).
+    plausible : bool
+        All values within the plausible ranges (:data:`cascade_tune.disturbances.PLAUSIBLE`).
+    multiple : float
+        The values as a multiple of the plausible ones (1 for ``plausible``).
+    section : str or None
+        Summarised section (None: the whole analysed window, e.g. with the transitions).
+    scale : callable or None
+        ``scale(m) -> Hypothesis`` at ``m`` times the plausible values (None: not scalable).
+    """
+
+    name: str
+    disturbances: Disturbances
+    parameters: dict
+    runout: tuple | None = None
+    plausible: bool = True
+    multiple: float = 1.0
+    section: str | None = "A"
+    scale: Any = field(default=None, compare=False, repr=False)
+
+    def apply(self, exp: Experiment) -> Experiment:
+        """The experiment with this hypothesis' models."""
+        e = exp.with_disturbances(self.disturbances)
+        if self.runout is not None:
+            cutter = dataclasses.replace(e.process.cutter, runout=tuple(self.runout))
+            e = dataclasses.replace(e, process=dataclasses.replace(e.process, cutter=cutter))
+        return e
+
+
+def _hyp(name, make, section="A", scalable=True, m=1.0) -> Hypothesis:
+    d, runout, params = make(m)
+    scale = (lambda k: _hyp(name, make, section, scalable, k)) if scalable else None
+    return Hypothesis(name=name if m == 1.0 else f"{name} x{m:g}", disturbances=d,
+                      parameters=params, runout=runout, plausible=m <= 1.0, multiple=m,
+                      section=section, scale=scale)
+
+
+def _encoder(m):
+    counts = max(4, int(round(PLAUSIBLE["encoder"]["counts_per_rev"][0] / m)))
+    err = min(0.49, PLAUSIBLE["encoder"]["interpolation_error"][1] * m)
+    return (Disturbances(encoder=Encoder(counts, 2048, err)), None,
+            {"counts_per_rev": counts, "lines_per_rev": 2048, "interpolation_error": err})
+
+
+def _current(m, i_max=20.0):
+    o = PLAUSIBLE["current_sensor"]["offset"][1] * m
+    g = min(0.49, PLAUSIBLE["current_sensor"]["gain_error"][1] * m)
+    s = PLAUSIBLE["current_sensor"]["noise_rms"][1] * m
+    fs = 2.5 * i_max
+    cs = CurrentSensor(full_scale=fs, bits=12, offset=(o, -0.5 * o, -0.5 * o),
+                       gain_error=(g, 0.0, -g), noise_rms=s)
+    return (Disturbances(seed=1, current_sensor=cs), None,
+            {"full_scale_A": fs, "bits": 12, "offset_A": list(cs.offset),
+             "gain_error": list(cs.gain_error), "noise_rms_A": s})
+
+
+def _ripple(m):
+    ca = PLAUSIBLE["torque_ripple"]["cogging_amplitudes"][1] * m
+    fa = PLAUSIBLE["torque_ripple"]["flux_amplitudes"][1] * m
+    t = TorqueRipple(cogging_orders=(24, 72), cogging_amplitudes=(ca, 0.5 * ca),
+                     flux_orders=(6, 12), flux_amplitudes=(fa, 0.5 * fa))
+    return (Disturbances(torque_ripple=t), None,
+            {"cogging_orders": [24, 72], "cogging_N_m": [ca, 0.5 * ca],
+             "flux_orders": [6, 12], "flux_fraction": [fa, 0.5 * fa]})
+
+
+def _force(m):
+    s = min(0.9, PLAUSIBLE["force_noise"]["rms_fraction"][1] * m)
+    return (Disturbances(seed=2, force_noise=ForceNoise(s, 100.0)), None,
+            {"rms_fraction": s, "corner_hz": 100.0})
+
+
+def _runout(m):
+    e = PLAUSIBLE["runout"]["runout"][1] * m
+    return Disturbances(), eccentric_runout(e, paper.TEETH), {"eccentricity_m": e}
+
+
+def _rest(m):
+    return Disturbances(start="rest"), None, {"start": "rest", "window": "A-C"}
+
+
+def _all(m):
+    parts = [f(m) for f in (_encoder, _current, _ripple, _force, _runout)]
+    d = Disturbances(seed=3, start="rest", encoder=parts[0][0].encoder,
+                     current_sensor=parts[1][0].current_sensor,
+                     torque_ripple=parts[2][0].torque_ripple,
+                     force_noise=parts[3][0].force_noise)
+    params = {"encoder": parts[0][2], "current_sensor": parts[1][2],
+              "torque_ripple": parts[2][2], "force_noise": parts[3][2],
+              "runout": parts[4][2], "start": "rest", "window": "A-C"}
+    return d, parts[4][1], params
+
+
+def default_hypotheses() -> list[Hypothesis]:
+    """The candidates of the study at their plausible values (each scalable but the start)."""
+    return [
+        _hyp("clean model", lambda m: (Disturbances(), None, {}), scalable=False),
+        _hyp("encoder quantisation + interpolation error", _encoder),
+        _hyp("current sensor offset / gain / noise", _current),
+        _hyp("cogging + flux torque ripple", _ripple),
+        _hyp("stochastic cutting force", _force),
+        _hyp("spindle radial runout", _runout),
+        _hyp("start from rest, transitions A-B-C in the window", _rest, section=None,
+             scalable=False),
+        _hyp("all plausible models together", _all, section=None),
+    ]
+
+
+# =========================================================================== measurement
+def _fkey(f: float) -> str:
+    return f"{round(float(f), 2):g}"
+
+
+def line_ratio(summary: dict, ax: str, f0: float = paper.MOTOR_RESONANCE_HZ):
+    """``(frequency, amplitude, ratio to the local floor)`` of the line near ``f0`` on axis
+    ``ax`` of a :func:`summarize` dict, or None without a local maximum there."""
+    fl = summary.get(f"{ax}.peaks.f@{_fkey(f0)}Hz")
+    if fl is None:
+        return None
+    a = summary[f"{ax}.peaks.a@{_fkey(f0)}Hz"]
+    sp = summary["spectra"][f"{ax}.peaks"]
+    f, s = np.asarray(sp["f"]), np.asarray(sp["a"])
+    d = np.abs(f - f0)
+    floor = float(np.median(s[(d <= FLOOR_HALF_WIDTH_HZ) & (d > FLOOR_EXCLUDE_HZ)]))
+    return float(fl), float(a), float(a / floor) if floor > 0 else float("inf")
+
+
+def _monotone(v, rising: bool) -> bool:
+    v = np.asarray(v, float)
+    if rising:
+        return bool(np.all(np.diff(v) > 0) and v[-1] >= (1 + TREND_MIN_CHANGE) * v[0])
+    return bool(np.all(np.diff(v) < 0) and v[-1] <= (1 - TREND_MIN_CHANGE) * v[0])
+
+
+def evaluate(summaries: list[dict], half: dict | None) -> dict:
+    """Observations (a)-(d) per axis from the summaries over K_v (ascending; the tuned K_v
+    in the middle) and the summary at dt/2 of the tuned K_v (or None)."""
+    mid = summaries[len(summaries) // 2]
+    out: dict[str, dict] = {"line_above_floor": {}, "line_hz": {}, "falls_with_kv": {},
+                            "ft_rises_with_kv": {}, "stays_at_dt_half": {}}
+    f0 = paper.MOTOR_RESONANCE_HZ
+    for ax in ("x", "y"):
+        ln = line_ratio(mid, ax)
+        out["line_above_floor"][ax] = None if ln is None else ln[2]
+        out["line_hz"][ax] = None if ln is None else ln[0]
+        has = ln is not None and ln[2] >= LINE_FLOOR_RATIO
+        a19 = [s[f"{ax}.peaks.a@{_fkey(f0)}Hz"] for s in summaries]
+        out["falls_with_kv"][ax] = _monotone(a19, rising=False) if has else None
+        rises = []
+        for k in (1, 2):
+            f = mid["lines_hz"][k]
+            rises.append(_monotone([s[f"{ax}.peaks.a@{_fkey(f)}Hz"] for s in summaries], True))
+        out["ft_rises_with_kv"][ax] = all(rises)
+        if has and half is not None:
+            lh = line_ratio(half, ax)
+            out["stays_at_dt_half"][ax] = bool(lh is not None and lh[2] >= LINE_FLOOR_RATIO
+                                               and abs(lh[0] - ln[0]) <= DT_SHIFT_TOL_HZ)
+        else:
+            out["stays_at_dt_half"][ax] = None
+    return out
+
+
+def verdict(obs: dict) -> str:
+    """``explains all`` / ``line, but ...`` / ``no line`` from the observations."""
+    lines = [ax for ax in "xy" if (obs["line_above_floor"][ax] or 0) >= LINE_FLOOR_RATIO]
+    if not lines:
+        return "no line"
+    for ax in lines:
+        if (obs["falls_with_kv"][ax] and obs["ft_rises_with_kv"][ax]
+                and obs["stays_at_dt_half"][ax]):
+            return f"explains all ({ax.upper()})"
+    ax = lines[0]
+    miss = [n for n, k in (("(b) falls with K_v", "falls_with_kv"),
+                           ("(c) f_t rises", "ft_rises_with_kv"),
+                           ("(d) stays at dt/2", "stays_at_dt_half")) if not obs[k][ax]]
+    return f"line ({ax.upper()}), but not: " + ", ".join(miss)
+
+
+def _summaries(exp, h: Hypothesis, kvs, max_workers, window):
+    e = h.apply(exp)
+    if window is not None:
+        e = e.with_window(t_end=e.t_start + window)
+    an = functools.partial(summarize, section=h.section)
+    res = sweep(e, kv=list(kvs), analyse=an, max_workers=max_workers)
+    res.raise_for_errors()
+    return e, res.summaries
+
+
+def _has_line(summary) -> bool:
+    return any((line_ratio(summary, ax) or (0, 0, 0))[2] >= LINE_FLOOR_RATIO for ax in "xy")
+
+
+def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=None,
+              window=None) -> dict:
+    """Co-simulate one hypothesis over ``kvs`` (and at dt/2 if it shows a line)."""
+    t0 = time.perf_counter()
+    e, sums = _summaries(exp, h, kvs, max_workers, window)
+    half = None
+    if dt_half and _has_line(sums[len(sums) // 2]):
+        kv0 = kvs[len(kvs) // 2]
+        _, hs = _summaries(e.with_dt(e.dt / 2), h, [kv0], 1, None)
+        half = hs[0]
+    obs = evaluate(sums, half)
+    row = {"name": h.name, "parameters": h.parameters, "plausible": h.plausible,
+           "multiple_of_plausible": h.multiple,
+           "section": h.section or "analysed window", **obs, "verdict": verdict(obs),
+           "kv": list(kvs), "dt_half_run": half is not None,
+           "amplitude_by_kv": {f"{ax}@{_fkey(f)}Hz": [s[f"{ax}.peaks.a@{_fkey(f)}Hz"]
+                                                       for s in sums]
+                               for ax in "xy" for f in sums[0]["lines_hz"]},
+           "wall_s": time.perf_counter() - t0}
+    row["_spectra"] = sums[len(sums) // 2]["spectra"]
+    return row
+
+
+def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_workers=None,
+              progress=None) -> list[dict]:
+    """Run every hypothesis at its plausible values and, where it gives no line or does not
+    explain all, search the multiple of the plausible values that would be needed
+    (:data:`ESCALATION`; the first multiple with a line is evaluated fully).
+
+    ``quick``: 1.5 s of section A, no escalation, no dt/2 runs (a smoke run).
+    Rows carry ``_spectra`` (envelope spectra at the tuned K_v) for the figures.
+    """
+    say = progress or (lambda *_: None)
+    hyps = hypotheses if hypotheses is not None else default_hypotheses()
+    kv0 = exp.axes["x"].gains.kv
+    kvs = [kv0 * f for f in KV_FACTORS]
+    window = 1.5 if quick else None
+    rows = []
+    for h in hyps:
+        say(f"  hypothesis: {h.name}")
+        row = study_one(exp, h, kvs, dt_half=not quick, max_workers=max_workers,
+                        window=window)
+        rows.append(row)
+        if quick or h.scale is None or row["verdict"].startswith("explains all"):
+            continue
+        needed = None
+        for m in ESCALATION:
+            hm = h.scale(m)
+            e, s = _summaries(exp, hm, [kv0], 1, window)
+            if _has_line(s[0]):
+                needed = hm
+                break
+        if needed is None:
+            row["needed"] = f"no line up to {ESCALATION[-1]:g} x the plausible values"
+            continue
+        say(f"  hypothesis: {needed.name} (needed for a line)")
+        r2 = study_one(exp, needed, kvs, dt_half=True, max_workers=max_workers, window=window)
+        row["needed"] = f"a line from {needed.multiple:g} x the plausible values"
+        rows.append(r2)
+    return rows
+
+
+def public(rows: list[dict]) -> list[dict]:
+    """The rows without the spectra (for ``report.json``)."""
+    return [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
+
+
+def _fmt_axes(d: dict, fmt) -> str:
+    return " / ".join("-" if d[ax] is None else fmt(d[ax]) for ax in "xy")
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """hypothesis | parameters | plausible? | (a) | (b) | (c) | (d) | verdict (X / Y)."""
+    yn = {True: "yes", False: "no"}
+    out = ["| hypothesis | parameters | plausible? | (a) line/floor X / Y | (b) falls with K_v "
+           "| (c) f_t rises | (d) stays at dt/2 | verdict |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        params = ", ".join(f"{k}={v}" for k, v in r["parameters"].items()) or "-"
+        if len(params) > 120:
+            params = params[:117] + "..."
+        plaus = yn[r["plausible"]] + ("" if r["plausible"]
+                                      else " ({:g} x)".format(r["multiple_of_plausible"]))
+        out.append(
+            f"| {r['name']} | {params} | {plaus} | "
+            f"{_fmt_axes(r['line_above_floor'], lambda v: f'{v:.1f}')} | "
+            f"{_fmt_axes(r['falls_with_kv'], yn.get)} | "
+            f"{_fmt_axes(r['ft_rises_with_kv'], yn.get)} | "
+            f"{_fmt_axes(r['stays_at_dt_half'], yn.get)} | {r['verdict']}"
+            + (f"; {r['needed']}" if "needed" in r else "") + " |")
+    return "\n".join(out)
+
+
+def conclusion(rows: list[dict]) -> str:
+    """One sentence: which plausible hypotheses explain all observations, if any."""
+    ok = [r["name"] for r in rows if r["plausible"] and r["verdict"].startswith("explains all")]
+    if ok:
+        return "plausible hypotheses that explain all observations: " + "; ".join(ok)
+    return ("no plausible hypothesis explains all observations (a line at 19.4 +- 1 Hz at "
+            f">= {LINE_FLOOR_RATIO:g} x the local floor that falls with K_v while the f_t "
+            "lines rise and stays at dt/2)")
