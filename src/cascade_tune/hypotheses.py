@@ -368,3 +368,39 @@ def conclusion(rows: list[dict]) -> str:
     return ("no plausible hypothesis explains all observations (a line at 19.4 +- 1 Hz at "
             f">= {LINE_FLOOR_RATIO:g} x the local floor that falls with K_v while the f_t "
             "lines rise and stays at dt/2)")
+
+
+def best(rows: list[dict], n: int = 2) -> list[dict]:
+    """The ``n`` hypotheses closest to a 19.4 Hz line (largest line/floor ratio on either
+    axis; without a line, the largest envelope amplitude at 19.4 Hz), the clean model aside."""
+    def key(r):
+        ratios = [v for v in r["line_above_floor"].values() if v is not None]
+        amp = max(r["amplitude_by_kv"][f"{ax}@19.4Hz"][len(r["kv"]) // 2] for ax in "xy")
+        return (max(ratios) if ratios else 0.0, amp)
+
+    return sorted((r for r in rows if r["parameters"]), key=key, reverse=True)[:n]
+
+
+def plot_best(rows: list[dict], n: int = 2, fmax: float = 150.0):
+    """Envelope spectra (section A, tuned K_v) of the clean model and the ``n`` best
+    hypotheses (:func:`best`), axis X above Y, with f_t, 2 f_t and 19.4 Hz marked."""
+    import matplotlib.pyplot as plt
+
+    from .plots import plot_kv_spectra
+
+    clean = next((r for r in rows if not r["parameters"]), None)
+    chosen = ([clean] if clean else []) + best(rows, n)
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    for a, ax in zip(axes, "xy", strict=True):
+        curves = {}
+        for r in chosen:
+            sp = r["_spectra"][f"{ax}.peaks"]
+            ratio = r["line_above_floor"][ax]
+            tag = "no line at 19.4 Hz" if ratio is None else f"19.4 Hz line/floor {ratio:.1f}"
+            curves[f"{r['name']} ({tag})"] = (sp["f"], sp["a"])
+        plot_kv_spectra(curves, f_t=paper.TOOTH_PASSING_HZ, f_res=paper.MOTOR_RESONANCE_HZ,
+                        fmax=fmax, ax=a, title=f"axis {ax.upper()}: envelope spectrum, "
+                        "section A, tuned K_v")
+        a.set_yscale("log")
+    fig.tight_layout()
+    return fig

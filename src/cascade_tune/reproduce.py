@@ -44,6 +44,8 @@ class Report:
     figures: list = field(default_factory=list)
     details: dict = field(default_factory=dict)
     timing: dict = field(default_factory=dict)
+    hypotheses: list = field(default_factory=list)
+    hypotheses_md: str = ""
 
     def add(self, quantity, paper_value, ours, deviation, verdict, reason):
         self.rows.append({"quantity": quantity, "paper": paper_value, "ours": ours,
@@ -51,7 +53,7 @@ class Report:
 
     def as_dict(self) -> dict:
         return {"rows": self.rows, "figures": self.figures, "details": self.details,
-                "timing": self.timing}
+                "timing": self.timing, "hypotheses": self.hypotheses}
 
     def markdown(self) -> str:
         out = ["# cascade-tune: reproduction of Ju, Gross & Hanenkamp (2022)", "",
@@ -60,6 +62,8 @@ class Report:
         for r in self.rows:
             out.append(f"| {r['quantity']} | {r['paper']} | {r['ours']} | {r['deviation']} | "
                        f"**{r['verdict']}** | {r['reason']} |")
+        if self.hypotheses_md:
+            out += ["", "## What excites 19.4 Hz: hypothesis study", "", self.hypotheses_md]
         out += ["", "## Timing", ""]
         out += [f"- {k}: {v:.2f} s" for k, v in self.timing.items()]
         if self.figures:
@@ -132,7 +136,7 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     f_t = signals.tooth_passing_frequency(paper.SPINDLE_RPM, paper.TEETH)
 
     # ---- 1. eigenfrequencies -------------------------------------------------------
-    say("[1/6] element frequencies and coupled modes")
+    say("[1/7] element frequencies and coupled modes")
     modes = {}
     found = {}
     for name, ax in exp.axes.items():
@@ -156,7 +160,7 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     rep.details["coupled_modes_hz"] = modes
 
     # ---- 2. tuned cascade ------------------------------------------------------------
-    say("[2/6] tuned cascade: closed-loop resonance (linear model)")
+    say("[2/7] tuned cascade: closed-loop resonance (linear model)")
     res = {}
     for name, ax in exp.axes.items():
         lm = linear_model(ax)
@@ -183,7 +187,7 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     rep.details["closed_loop_resonance"] = res
 
     # ---- 3. co-simulation ------------------------------------------------------------
-    say("[3/6] co-simulation of sections " + ("A (quick: 1.5 s)" if quick else "A-C"))
+    say("[3/7] co-simulation of sections " + ("A (quick: 1.5 s)" if quick else "A-C"))
     run_exp = exp.with_window(t_end=exp.t_start + 1.5) if quick else exp
     t0 = time.perf_counter()
     r = cosimulate(run_exp)
@@ -199,7 +203,7 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
             for ax in "xy"}
 
     # ---- 4. tooth passing and harmonics ----------------------------------------------
-    say("[4/6] envelope spectra: tooth passing frequency and harmonics")
+    say("[4/7] envelope spectra: tooth passing frequency and harmonics")
     main_ax = max("xy", key=lambda a: _value_at(spec[a]["peaks"], f_t))
     es = spec[main_ax]["peaks"]
     tp = _line(es, f_t, 2.0)
@@ -233,12 +237,12 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
                 f"{(ref / (k * paper.TOOTH_PASSING_MEASURED_HZ) - 1) * 100:+.1f} %")
 
     # ---- 5. the 19.4 Hz line ---------------------------------------------------------
-    say("[5/6] what could excite the 19.4 Hz closed-loop resonance in a steady cut?")
+    say("[5/7] what could excite the 19.4 Hz closed-loop resonance in a steady cut?")
     cause = _resonance_search(exp, r, spec, carriers, A, quick, rep)
     rep.details["19.4 Hz search"] = cause
 
     # ---- 6. Kv sweep (Fig. 9) --------------------------------------------------------
-    say("[6/6] K_v sweep (Fig. 9)")
+    say("[6/7] K_v sweep (Fig. 9)")
     factors = kv_factors or ((0.5, 1.0, 2.0) if quick else (0.5, 1.0, 1.5, 2.0))
     kv0 = exp.axes["x"].gains.kv
     kvs = [kv0 * f for f in factors]
@@ -255,6 +259,12 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
               "peak_hz": row["peak_hz"]} for row in rows] for ax, rows in lin.items()}
     _kv_rows(rep, sweep_rows, lin, main_ax)
 
+    # ---- 7. hypothesis study -----------------------------------------------------------
+    say("[7/7] hypothesis study: what could excite 19.4 Hz")
+    t0 = time.perf_counter()
+    _hypothesis_study(rep, exp, quick, outdir, say)
+    rep.timing["hypothesis study"] = time.perf_counter() - t0
+
     # ---- figures ---------------------------------------------------------------------
     rep.figures += _figures(outdir, exp, r, spec, carriers, curves, f_t, main_ax, quick)
     rep.timing["total"] = time.perf_counter() - t_all
@@ -262,6 +272,25 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     (outdir / "report.json").write_text(json.dumps(rep.as_dict(), indent=1, default=_num))
     say(f"wrote {outdir / 'report.md'}")
     return rep
+
+
+def _hypothesis_study(rep: Report, exp, quick, outdir, say) -> None:
+    """The study of :mod:`cascade_tune.hypotheses`: table, ``report.json["hypotheses"]``, the
+    figure of the best two, and a citation in the 19.4 Hz rows of the main table."""
+    from . import hypotheses, plots
+
+    rows = hypotheses.run_study(exp, quick=quick, progress=say)
+    rep.hypotheses = hypotheses.public(rows)
+    concl = hypotheses.conclusion(rows)
+    rep.hypotheses_md = (
+        hypotheses.markdown_table(rows) + "\n\n" + concl + "." + (
+            " (quick: 1.5 s of section A, no dt/2 runs, no search for the needed values)"
+            if quick else ""))
+    fig = hypotheses.plot_best(rows)
+    rep.figures.append(str(plots.save(fig, outdir / "hypotheses_best_spectra.png")))
+    for row in rep.rows:
+        if "19.4 Hz" in row["quantity"]:
+            row["reason"] += f" Hypothesis study (table below): {concl}."
 
 
 def _tcp_stats(r: CosimResult) -> dict:

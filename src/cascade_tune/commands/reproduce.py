@@ -26,11 +26,14 @@ def run(args) -> int:
 
     rep = reproduce(args.out, quick=args.quick, experiment=args.experiment, progress=say)
     if args.json:
-        emit_json({"rows": rep.rows, "figures": rep.figures, "timing": rep.timing})
+        emit_json({"rows": rep.rows, "figures": rep.figures, "timing": rep.timing,
+                   "hypotheses": rep.hypotheses})
         return 0
     w = max(len(r["quantity"]) for r in rep.rows)
     for r in rep.rows:
         print(f"{r['quantity']:<{w}}  paper {str(r['paper']):>14}  ours {str(r['ours'])[:60]:<60}"
               f"  {r['deviation']:>10}  {r['verdict']}")
+    if rep.hypotheses_md:
+        print("\nWhat excites 19.4 Hz (hypothesis study):\n" + rep.hypotheses_md)
     print(f"\nreport: {args.out}/report.md  (total {rep.timing.get('total', 0):.1f} s)")
     return 0
