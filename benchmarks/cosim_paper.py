@@ -5,7 +5,11 @@ us per step in the first vs the last second of section A (does the cost grow wit
 polygon's vertex count?), peak RSS, the cold first call (numba compilation included, with and
 without the on-disk cache), and ``cascade-tune simulate`` as a whole second process.
 
-    python benchmarks/cosim_paper.py [--repeats N] [--quick]
+    python benchmarks/cosim_paper.py [--repeats N] [--quick] [--disturbances]
+
+``--disturbances``: every model of ``cascade_tune.disturbances`` on (encoder, current sensor,
+torque ripple, force noise, start from rest) plus spindle runout, at the plausible values of the
+hypothesis study ("all plausible models together").
 
 Not part of the test run; nothing here asserts a timing.
 """
@@ -56,6 +60,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="3 repeats, no cold/no-cache runs")
+    ap.add_argument("--disturbances", action="store_true",
+                    help="all disturbance and sensor models on (plausible values)")
     ap.add_argument("--no-pin", action="store_true",
                     help="do not pin to one CPU (pinning steadies timings on a shared host)")
     args = ap.parse_args()
@@ -68,6 +74,13 @@ def main() -> int:
     from cascade_tune.experiment import load_experiment
 
     exp = load_experiment("paper_2022")
+    if args.disturbances:
+        from cascade_tune.hypotheses import default_hypotheses
+
+        h = [h for h in default_hypotheses() if h.name.startswith("all plausible")][0]
+        exp = h.apply(exp)
+        print("disturbance models on:", ", ".join(exp.disturbances.active), "+ runout",
+              exp.process.cutter.runout)
     win = exp.with_window(warmup=0.0)  # exactly A+B+C
     sim_s = win.t_end - win.t_start
     n_steps = round(sim_s / exp.dt) + 1
