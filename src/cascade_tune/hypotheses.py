@@ -383,24 +383,33 @@ def best(rows: list[dict], n: int = 2) -> list[dict]:
 
 def plot_best(rows: list[dict], n: int = 2, fmax: float = 150.0):
     """Envelope spectra (section A, tuned K_v) of the clean model and the ``n`` best
-    hypotheses (:func:`best`), axis X above Y, with f_t, 2 f_t and 19.4 Hz marked."""
+    hypotheses (:func:`best`), axis X above Y, log amplitude, the 19.4 +- 1 Hz band, f_t and
+    2 f_t marked."""
     import matplotlib.pyplot as plt
-
-    from .plots import plot_kv_spectra
 
     clean = next((r for r in rows if not r["parameters"]), None)
     chosen = ([clean] if clean else []) + best(rows, n)
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(8.5, 7), sharex=True)
+    f0, f_t = paper.MOTOR_RESONANCE_HZ, paper.TOOTH_PASSING_HZ
     for a, ax in zip(axes, "xy", strict=True):
-        curves = {}
         for r in chosen:
             sp = r["_spectra"][f"{ax}.peaks"]
+            f, amp = np.asarray(sp["f"]), np.asarray(sp["a"])
+            keep = (f > 0) & (f <= fmax)
             ratio = r["line_above_floor"][ax]
-            tag = "no line at 19.4 Hz" if ratio is None else f"19.4 Hz line/floor {ratio:.1f}"
-            curves[f"{r['name']} ({tag})"] = (sp["f"], sp["a"])
-        plot_kv_spectra(curves, f_t=paper.TOOTH_PASSING_HZ, f_res=paper.MOTOR_RESONANCE_HZ,
-                        fmax=fmax, ax=a, title=f"axis {ax.upper()}: envelope spectrum, "
-                        "section A, tuned K_v")
-        a.set_yscale("log")
+            tag = "no local max. at 19.4 Hz" if ratio is None else f"19.4 Hz: {ratio:.1f} x floor"
+            a.semilogy(f[keep], amp[keep], lw=1.0, label=f"{r['name']} ({tag})")
+        a.axvspan(f0 - TOL_HZ, f0 + TOL_HZ, color="tab:red", alpha=0.15,
+                  label=f"{f0} +- {TOL_HZ:g} Hz (paper's motor resonance)")
+        for k, ls in ((1, "--"), (2, ":")):
+            a.axvline(k * f_t, color="0.3", ls=ls, lw=0.8,
+                      label=f"{k} f_t = {k * f_t:.2f} Hz" if k > 1 else f"f_t = {f_t:.2f} Hz")
+        a.set_ylabel("envelope amplitude / (m/s²)")
+        a.set_title(f"axis {ax.upper()}: envelope spectrum of the table acceleration, "
+                    "section A, tuned K_v", fontsize=10)
+        a.grid(True, which="both", alpha=0.3)
+        a.legend(fontsize=7, loc="lower right")
+    axes[-1].set_xlabel("frequency f / Hz")
+    axes[-1].set_xlim(0, fmax)
     fig.tight_layout()
     return fig
