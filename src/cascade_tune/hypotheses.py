@@ -83,6 +83,9 @@ class Hypothesis:
         The values as a multiple of the plausible ones (1 for ``plausible``).
     section : str or None
         Summarised section (None: the whole analysed window, e.g. with the transitions).
+    damping : float or None
+        Retune both axes (:func:`cascade_tune.tune`, K_v kept) so that the resonant
+        closed-loop pole pair has this damping with the compliance peak at 19.4 Hz.
     scale : callable or None
         ``scale(m) -> Hypothesis`` at ``m`` times the plausible values (None: not scalable).
     """
@@ -94,23 +97,72 @@ class Hypothesis:
     plausible: bool = True
     multiple: float = 1.0
     section: str | None = "A"
+    damping: float | None = None
     scale: Any = field(default=None, compare=False, repr=False)
 
     def apply(self, exp: Experiment) -> Experiment:
-        """The experiment with this hypothesis' models."""
+        """The experiment with this hypothesis' models (and gains).
+
+        Raises
+        ------
+        cascade_tune.tuning.TuningError
+            No gain set reaches the damping.
+        """
         e = exp.with_disturbances(self.disturbances)
+        if self.damping is not None:
+            e = e.with_gains(tuned_gains(exp, self.damping))
         if self.runout is not None:
             cutter = dataclasses.replace(e.process.cutter, runout=tuple(self.runout))
             e = dataclasses.replace(e, process=dataclasses.replace(e.process, cutter=cutter))
         return e
 
 
+#: Lowest damping of the resonant closed-loop pair of a commissioned servo axis taken as
+#: plausible (speed-loop phase margin >= ~35 deg; Ellis, *Control System Design Guide*,
+#: 4th ed., 2012, ch. 6: 35-60 deg, i.e. zeta ~ 0.3-0.6). The shipped gains give ~0.49.
+PLAUSIBLE_MIN_DAMPING = 0.3
+
+_TUNED: dict = {}
+
+
+def tuned_gains(exp: Experiment, damping: float) -> dict:
+    """Gains of both axes with the compliance peak at 19.4 Hz and the resonant pole pair at
+    ``damping``, K_v kept (:func:`cascade_tune.tune`; no margin demanded: the hypothesis is
+    judged, its margins reported by :func:`tuned_margins`). Cached per experiment and damping."""
+    from .tuning import tune
+
+    key = (exp.source, tuple(exp.axes[a].gains for a in ("x", "y")), float(damping))
+    if key not in _TUNED:
+        kv = exp.axes["x"].gains.kv
+        _TUNED[key] = tune(exp.axes, kv=kv, resonance_hz=paper.MOTOR_RESONANCE_HZ,
+                           damping=float(damping), min_phase_margin_deg=0.0,
+                           min_gain_margin=0.0)
+    return _TUNED[key]
+
+
+def tuned_margins(exp: Experiment, damping: float) -> dict:
+    """Phase margins (deg) of the speed and position loops, and the resonant pair, of
+    :func:`tuned_gains` per axis (:func:`cascade_tune.tuning.assess`)."""
+    from .tuning import assess
+
+    g = tuned_gains(exp, damping)
+    out = {}
+    for ax in ("x", "y"):
+        a = assess(exp.axes[ax], g[ax], min_phase_margin_deg=0.0, min_gain_margin=0.0)
+        out[ax] = {"kp": g[ax].kp, "ti": g[ax].ti,
+                   "speed_pm_deg": a.margins["speed"].phase_margin_deg,
+                   "position_pm_deg": a.margins["position"].phase_margin_deg,
+                   "pair_hz": a.resonant_pair_hz, "pair_damping": a.resonant_pair_damping}
+    return out
+
+
 def _hyp(name, make, section="A", scalable=True, m=1.0) -> Hypothesis:
     d, runout, params = make(m)
+    damping = params.get("damping")
     scale = (lambda k: _hyp(name, make, section, scalable, k)) if scalable else None
     return Hypothesis(name=name if m == 1.0 else f"{name} x{m:g}", disturbances=d,
                       parameters=params, runout=runout, plausible=m <= 1.0, multiple=m,
-                      section=section, scale=scale)
+                      section=section, damping=damping, scale=scale)
 
 
 def _encoder(m):
@@ -169,6 +221,15 @@ def _all(m):
     return d, parts[4][1], params
 
 
+def _resonance(m):
+    """A lightly damped tuned resonance excited by all plausible models; ``m`` divides the
+    damping (the needed value: ``PLAUSIBLE_MIN_DAMPING / m``)."""
+    d, runout, params = _all(1.0)
+    z = PLAUSIBLE_MIN_DAMPING / m
+    return d, runout, {"damping": z, "resonance_hz": paper.MOTOR_RESONANCE_HZ,
+                       "excitation": "all plausible models", **params}
+
+
 def default_hypotheses() -> list[Hypothesis]:
     """The candidates of the study at their plausible values (each scalable but the start)."""
     return [
@@ -181,6 +242,8 @@ def default_hypotheses() -> list[Hypothesis]:
         _hyp("start from rest, transitions A-B-C in the window", _rest, section=None,
              scalable=False),
         _hyp("all plausible models together", _all, section=None),
+        _hyp("lightly damped tuned resonance + all plausible models", _resonance,
+             section=None),
     ]
 
 
@@ -212,7 +275,8 @@ def _monotone(v, rising: bool) -> bool:
 
 def evaluate(summaries: list[dict], half: dict | None) -> dict:
     """Observations (a)-(d) per axis from the summaries over K_v (ascending; the tuned K_v
-    in the middle) and the summary at dt/2 of the tuned K_v (or None)."""
+    in the middle; None for a failed run: no trend then) and the summary at dt/2 of the
+    tuned K_v (or None)."""
     mid = summaries[len(summaries) // 2]
     out: dict[str, dict] = {"line_above_floor": {}, "line_hz": {}, "falls_with_kv": {},
                             "ft_rises_with_kv": {}, "stays_at_dt_half": {}}
@@ -222,13 +286,15 @@ def evaluate(summaries: list[dict], half: dict | None) -> dict:
         out["line_above_floor"][ax] = None if ln is None else ln[2]
         out["line_hz"][ax] = None if ln is None else ln[0]
         has = ln is not None and ln[2] >= LINE_FLOOR_RATIO
-        a19 = [s[f"{ax}.peaks.a@{_fkey(f0)}Hz"] for s in summaries]
-        out["falls_with_kv"][ax] = _monotone(a19, rising=False) if has else None
-        rises = []
-        for k in (1, 2):
-            f = mid["lines_hz"][k]
-            rises.append(_monotone([s[f"{ax}.peaks.a@{_fkey(f)}Hz"] for s in summaries], True))
-        out["ft_rises_with_kv"][ax] = all(rises)
+        complete = all(s is not None for s in summaries)
+        a19 = [s[f"{ax}.peaks.a@{_fkey(f0)}Hz"] for s in summaries] if complete else None
+        out["falls_with_kv"][ax] = _monotone(a19, rising=False) if has and complete else None
+        if complete:
+            out["ft_rises_with_kv"][ax] = all(
+                _monotone([s[f"{ax}.peaks.a@{_fkey(mid['lines_hz'][k])}Hz"]
+                           for s in summaries], True) for k in (1, 2))
+        else:
+            out["ft_rises_with_kv"][ax] = None
         if has and half is not None:
             lh = line_ratio(half, ax)
             out["stays_at_dt_half"][ax] = bool(lh is not None and lh[2] >= LINE_FLOOR_RATIO
@@ -260,35 +326,65 @@ def _summaries(exp, h: Hypothesis, kvs, max_workers, window):
         e = e.with_window(t_end=e.t_start + window)
     an = functools.partial(summarize, section=h.section)
     res = sweep(e, kv=list(kvs), analyse=an, max_workers=max_workers)
-    res.raise_for_errors()
-    return e, res.summaries
+    errors = [None if err is None else f"K_v = {kv:.4g} 1/s: {err.get('type', 'error')}: "
+              f"{str(err.get('message', ''))[:120]}" for kv, err in zip(kvs, res.errors,
+                                                                       strict=True)]
+    return e, res.summaries, errors
 
 
 def _has_line(summary) -> bool:
+    if summary is None:
+        return False
     return any((line_ratio(summary, ax) or (0, 0, 0))[2] >= LINE_FLOOR_RATIO for ax in "xy")
 
 
 def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=None,
               window=None) -> dict:
     """Co-simulate one hypothesis over ``kvs`` (and at dt/2 if it shows a line)."""
+    from .tuning import TuningError
+
     t0 = time.perf_counter()
-    e, sums = _summaries(exp, h, kvs, max_workers, window)
+    params = dict(h.parameters)
+    base = {"name": h.name, "parameters": params, "plausible": h.plausible,
+            "multiple_of_plausible": h.multiple, "section": h.section or "analysed window",
+            "kv": list(kvs)}
+    try:
+        if h.damping is not None:
+            params["tuned"] = tuned_margins(exp, h.damping)
+        e, sums, errors = _summaries(exp, h, kvs, max_workers, window)
+    except TuningError as err:
+        return _failed(base, f"not tunable: {err}", t0)
+    # a K_v outside the stable range (e.g. the lightly damped tuning at 2 K_v) diverges: its
+    # summary is None, the trends are then not judged; (a) at the tuned K_v still is
     half = None
-    if dt_half and _has_line(sums[len(sums) // 2]):
+    mid = sums[len(sums) // 2]
+    if dt_half and _has_line(mid):
         kv0 = kvs[len(kvs) // 2]
-        _, hs = _summaries(e.with_dt(e.dt / 2), h, [kv0], 1, None)
+        _, hs, _ = _summaries(e.with_dt(e.dt / 2), h, [kv0], 1, None)
         half = hs[0]
+    if mid is None:
+        return _failed(base, "co-simulation failed at the tuned K_v: " + errors[len(sums) // 2],
+                       t0)
     obs = evaluate(sums, half)
-    row = {"name": h.name, "parameters": h.parameters, "plausible": h.plausible,
-           "multiple_of_plausible": h.multiple,
-           "section": h.section or "analysed window", **obs, "verdict": verdict(obs),
-           "kv": list(kvs), "dt_half_run": half is not None,
-           "amplitude_by_kv": {f"{ax}@{_fkey(f)}Hz": [s[f"{ax}.peaks.a@{_fkey(f)}Hz"]
+    v = verdict(obs)
+    if any(errors):
+        v += "; failed: " + "; ".join(x for x in errors if x)
+    row = {**base, **obs, "verdict": v, "errors": [x for x in errors if x],
+           "dt_half_run": half is not None,
+           "amplitude_by_kv": {f"{ax}@{_fkey(f)}Hz": [None if s is None else
+                                                       s[f"{ax}.peaks.a@{_fkey(f)}Hz"]
                                                        for s in sums]
-                               for ax in "xy" for f in sums[0]["lines_hz"]},
+                               for ax in "xy" for f in mid["lines_hz"]},
            "wall_s": time.perf_counter() - t0}
-    row["_spectra"] = sums[len(sums) // 2]["spectra"]
+    row["_spectra"] = mid["spectra"]
     return row
+
+
+def _failed(base: dict, why: str, t0: float) -> dict:
+    none = {"x": None, "y": None}
+    return {**base, "line_above_floor": none, "line_hz": none, "falls_with_kv": none,
+            "ft_rises_with_kv": none, "stays_at_dt_half": none, "verdict": why,
+            "errors": [why], "wall_s": time.perf_counter() - t0}
 
 
 def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_workers=None,
@@ -300,6 +396,8 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
     ``quick``: 1.5 s of section A, no escalation, no dt/2 runs (a smoke run).
     Rows carry ``_spectra`` (envelope spectra at the tuned K_v) for the figures.
     """
+    from .tuning import TuningError
+
     say = progress or (lambda *_: None)
     hyps = hypotheses if hypotheses is not None else default_hypotheses()
     kv0 = exp.axes["x"].gains.kv
@@ -316,7 +414,10 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
         needed = None
         for m in ESCALATION:
             hm = h.scale(m)
-            e, s = _summaries(exp, hm, [kv0], 1, window)
+            try:
+                _, s, _ = _summaries(exp, hm, [kv0], 1, window)
+            except TuningError:
+                break
             if _has_line(s[0]):
                 needed = hm
                 break
@@ -335,6 +436,17 @@ def public(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in rows]
 
 
+def _short(v) -> str:
+    """Compact text of a parameter value (floats to 4 significant digits)."""
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {_short(x)}" for k, x in v.items()) + "}"
+    return str(v)
+
+
 def _fmt_axes(d: dict, fmt) -> str:
     return " / ".join("-" if d[ax] is None else fmt(d[ax]) for ax in "xy")
 
@@ -345,9 +457,15 @@ def markdown_table(rows: list[dict]) -> str:
     out = ["| hypothesis | parameters | plausible? | (a) line/floor X / Y | (b) falls with K_v "
            "| (c) f_t rises | (d) stays at dt/2 | verdict |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        params = ", ".join(f"{k}={v}" for k, v in r["parameters"].items()) or "-"
-        if len(params) > 120:
-            params = params[:117] + "..."
+        params = ", ".join(f"{k}={_short(v)}" for k, v in r["parameters"].items()
+                           if k != "tuned") or "-"
+        if len(params) > 160:
+            params = params[:157] + "..."
+        if "tuned" in r["parameters"]:
+            t = r["parameters"]["tuned"]
+            params = ("PM speed/position " + ", ".join(
+                f"{ax.upper()} {t[ax]['speed_pm_deg']:.0f}/{t[ax]['position_pm_deg']:.0f} deg"
+                for ax in "xy") + "; " + params)
         plaus = yn[r["plausible"]] + ("" if r["plausible"]
                                       else " ({:g} x)".format(r["multiple_of_plausible"]))
         out.append(
