@@ -209,6 +209,21 @@ def _rest(m):
     return Disturbances(start="rest"), None, {"start": "rest", "window": "A-C"}
 
 
+def _drive_side(m):
+    parts = [f(m) for f in (_encoder, _current, _ripple)]
+    d = Disturbances(seed=4, encoder=parts[0][0].encoder,
+                     current_sensor=parts[1][0].current_sensor,
+                     torque_ripple=parts[2][0].torque_ripple)
+    return d, None, {"encoder": parts[0][2], "current_sensor": parts[1][2],
+                     "torque_ripple": parts[2][2]}
+
+
+def _process_side(m):
+    f, r = _force(m), _runout(m)
+    return (Disturbances(seed=5, force_noise=f[0].force_noise), r[1],
+            {"force_noise": f[2], "runout": r[2]})
+
+
 def _all(m):
     parts = [f(m) for f in (_encoder, _current, _ripple, _force, _runout)]
     d = Disturbances(seed=3, start="rest", encoder=parts[0][0].encoder,
@@ -241,6 +256,8 @@ def default_hypotheses() -> list[Hypothesis]:
         _hyp("spindle radial runout", _runout),
         _hyp("start from rest, transitions A-B-C in the window", _rest, section=None,
              scalable=False),
+        _hyp("drive side: encoder + current sensor + torque ripple", _drive_side),
+        _hyp("process side: stochastic force + runout", _process_side),
         _hyp("all plausible models together", _all, section=None),
         _hyp("lightly damped tuned resonance + all plausible models", _resonance,
              section=None),
