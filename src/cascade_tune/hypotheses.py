@@ -44,7 +44,7 @@ from .disturbances import (
     eccentric_runout,
 )
 from .experiment import Experiment
-from .sweep import summarize, sweep
+from .sweep import _fkey, summarize, sweep
 
 __all__ = ["Hypothesis", "default_hypotheses", "run_study", "evaluate", "LINE_FLOOR_RATIO",
            "KV_FACTORS"]
@@ -265,10 +265,6 @@ def default_hypotheses() -> list[Hypothesis]:
 
 
 # =========================================================================== measurement
-def _fkey(f: float) -> str:
-    return f"{round(float(f), 2):g}"
-
-
 def line_ratio(summary: dict, ax: str, f0: float = paper.MOTOR_RESONANCE_HZ):
     """``(frequency, amplitude, ratio to the local floor)`` of the line near ``f0`` on axis
     ``ax`` of a :func:`summarize` dict, or None without a local maximum there."""
