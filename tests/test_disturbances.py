@@ -193,3 +193,16 @@ def test_start_from_rest_begins_at_the_first_section():
     v = math.hypot(exp.setpoints.vx[int(round(t0 / exp.dt))],
                    exp.setpoints.vy[int(round(t0 / exp.dt))])
     assert abs(r["x.v_table"][-1]) == pytest.approx(v / math.sqrt(2), rel=0.05)
+
+
+def test_the_commented_example_of_the_shipped_experiment_parses():
+    import tomllib
+
+    src = cst._toml.data_path("experiments", "paper_2022.toml").read_text()
+    block = src[src.index("# [disturbances]"):]
+    table = tomllib.loads("\n".join(line[2:] for line in block.splitlines()))
+    d = load_disturbances(table["disturbances"], "paper_2022.toml")
+    assert d.active == ["encoder", "current_sensor", "torque_ripple", "force_noise",
+                        "start_from_rest"]
+    # and the shipped experiment itself has every model off
+    assert cst.load_experiment("paper_2022").disturbances == Disturbances()

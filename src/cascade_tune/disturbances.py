@@ -44,6 +44,7 @@ it is split into blocks; the force variation is generated before the run with
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -84,7 +85,9 @@ class Encoder:
     signal period; Heidenhain, *Position encoders for servo drives*, 2017: "interpolation
     error within one signal period", typically +-1 % of the period). The speed loop then
     measures ``omega = (theta_m[k] - theta_m[k - n_s]) / T_speed`` (backward difference of
-    the encoder, as servo drives do) instead of the true speed.
+    the encoder, as servo drives do) instead of the true speed; the current loop's
+    decoupling keeps the true speed. With ``position_feedback = "table"`` the same quantiser
+    acts on the table side (a linear scale of resolution ``lead / counts_per_rev``).
 
     Plausible for this class: ``counts_per_rev`` 2^13 (2048-line TTL x 4) to 2^23 (digital
     EnDat/Drive-CliQ encoders 20-23 bit); ``interpolation_error`` 0.001-0.01 with
@@ -234,8 +237,6 @@ class Disturbances:
         return out + (["start_from_rest"] if self.start == "rest" else [])
 
     def as_dict(self) -> dict[str, Any]:
-        import dataclasses
-
         return dataclasses.asdict(self)
 
 
