@@ -78,3 +78,12 @@ def test_hypotheses_do_not_change_the_default_and_stay_plausible():
                                "ft_rises_with_kv": {"x": False, "y": True},
                                "stays_at_dt_half": {"x": None, "y": None}, "verdict": "v"}])
     assert "| n | a=1 | no (10 x) | 3.2 / - | yes / - | no / yes | - / - | v |" in table
+
+
+def test_a_value_beyond_the_models_bounds_is_reported_not_raised():
+    exp = cst.load_experiment("paper_2022")
+    h = next(h for h in H.default_hypotheses() if h.name.startswith("spindle")).scale(100.0)
+    row = H.study_one(exp, h, [exp.axes["x"].gains.kv])
+    assert row["verdict"].startswith("not reachable") and "runout" in row["verdict"]
+    assert row["line_above_floor"] == {"x": None, "y": None}
+    assert "| no (100 x) |" in H.markdown_table([row])

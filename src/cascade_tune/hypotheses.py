@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from . import paper
+from ._toml import ParameterError
 from .disturbances import (
     PLAUSIBLE,
     CurrentSensor,
@@ -365,8 +366,8 @@ def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=
         if h.damping is not None:
             params["tuned"] = tuned_margins(exp, h.damping)
         e, sums, errors = _summaries(exp, h, kvs, max_workers, window)
-    except TuningError as err:
-        return _failed(base, f"not tunable: {err}", t0)
+    except (TuningError, ParameterError) as err:  # no gain set / value out of its bound
+        return _failed(base, f"not reachable: {err}", t0)
     # a K_v outside the stable range (e.g. the lightly damped tuning at 2 K_v) diverges: its
     # summary is None, the trends are then not judged; (a) at the tuned K_v still is
     half = None
@@ -429,13 +430,15 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
             hm = h.scale(m)
             try:
                 _, s, _ = _summaries(exp, hm, [kv0], 1, window)
-            except TuningError:
+            except (TuningError, ParameterError) as err:  # beyond the model's bounds
+                row["needed"] = f"no line below {m:g} x the plausible values ({err})"
                 break
             if _has_line(s[0]):
                 needed = hm
                 break
         if needed is None:
-            row["needed"] = f"no line up to {ESCALATION[-1]:g} x the plausible values"
+            row.setdefault("needed",
+                           f"no line up to {ESCALATION[-1]:g} x the plausible values")
             continue
         say(f"  hypothesis: {needed.name} (needed for a line)")
         r2 = study_one(exp, needed, kvs, dt_half=True, max_workers=max_workers, window=window)
