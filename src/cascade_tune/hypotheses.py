@@ -403,9 +403,9 @@ def _failed(base: dict, why: str, t0: float) -> dict:
 
 def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_workers=None,
               progress=None) -> list[dict]:
-    """Run every hypothesis at its plausible values and, where it gives no line or does not
-    explain all, search the multiple of the plausible values that would be needed
-    (:data:`ESCALATION`; the first multiple with a line is evaluated fully).
+    """Run every hypothesis at its plausible values and, where it gives no line, search the
+    multiple of the plausible values that would be needed (:data:`ESCALATION`, at the tuned
+    K_v; the first multiple with a line is then evaluated fully).
 
     ``quick``: 1.5 s of section A, no escalation, no dt/2 runs (a smoke run).
     Rows carry ``_spectra`` (envelope spectra at the tuned K_v) for the figures.
@@ -423,8 +423,8 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
         row = study_one(exp, h, kvs, dt_half=not quick, max_workers=max_workers,
                         window=window)
         rows.append(row)
-        if quick or h.scale is None or row["verdict"].startswith("explains all"):
-            continue
+        if quick or h.scale is None or row["verdict"] != "no line":
+            continue  # a line at plausible values is judged as it is, not scaled
         needed = None
         for m in ESCALATION:
             hm = h.scale(m)
@@ -506,13 +506,22 @@ def conclusion(rows: list[dict]) -> str:
 
 def best(rows: list[dict], n: int = 2) -> list[dict]:
     """The ``n`` hypotheses closest to a 19.4 Hz line (largest line/floor ratio on either
-    axis; without a line, the largest envelope amplitude at 19.4 Hz), the clean model aside."""
+    axis; without a line, the largest envelope amplitude at 19.4 Hz), one per hypothesis
+    (plausible or scaled), the clean model and failed runs aside."""
     def key(r):
         ratios = [v for v in r["line_above_floor"].values() if v is not None]
-        amp = max(r["amplitude_by_kv"][f"{ax}@19.4Hz"][len(r["kv"]) // 2] for ax in "xy")
+        amp = max(r["amplitude_by_kv"][f"{ax}@19.4Hz"][len(r["kv"]) // 2] or 0.0
+                  for ax in "xy")
         return (max(ratios) if ratios else 0.0, amp)
 
-    return sorted((r for r in rows if r["parameters"]), key=key, reverse=True)[:n]
+    out, seen = [], set()
+    for r in sorted((r for r in rows if r["parameters"] and "_spectra" in r), key=key,
+                    reverse=True):
+        base = r["name"].rsplit(" x", 1)[0] if r["multiple_of_plausible"] != 1 else r["name"]
+        if base not in seen:
+            seen.add(base)
+            out.append(r)
+    return out[:n]
 
 
 def plot_best(rows: list[dict], n: int = 2, fmax: float = 150.0):
@@ -523,7 +532,7 @@ def plot_best(rows: list[dict], n: int = 2, fmax: float = 150.0):
 
     clean = next((r for r in rows if not r["parameters"]), None)
     chosen = ([clean] if clean else []) + best(rows, n)
-    fig, axes = plt.subplots(2, 1, figsize=(8.5, 7), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(12, 7), sharex=True)
     f0, f_t = paper.MOTOR_RESONANCE_HZ, paper.TOOTH_PASSING_HZ
     for a, ax in zip(axes, "xy", strict=True):
         for r in chosen:
@@ -542,7 +551,7 @@ def plot_best(rows: list[dict], n: int = 2, fmax: float = 150.0):
         a.set_title(f"axis {ax.upper()}: envelope spectrum of the table acceleration, "
                     "section A, tuned K_v", fontsize=10)
         a.grid(True, which="both", alpha=0.3)
-        a.legend(fontsize=7, loc="lower right")
+        a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axes[-1].set_xlabel("frequency f / Hz")
     axes[-1].set_xlim(0, fmax)
     fig.tight_layout()
