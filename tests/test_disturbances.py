@@ -206,3 +206,18 @@ def test_the_commented_example_of_the_shipped_experiment_parses():
                         "start_from_rest"]
     # and the shipped experiment itself has every model off
     assert cst.load_experiment("paper_2022").disturbances == Disturbances()
+
+
+def test_cosimulation_same_seed_same_result():
+    exp = cst.load_experiment("paper_2022")
+    d = Disturbances(seed=4, current_sensor=CurrentSensor(50.0, 12, noise_rms=0.05),
+                     force_noise=ForceNoise(0.05))
+    runs = [cst.cosimulate(exp.with_disturbances(d, seed=s), t_end=exp.t_start + 0.1,
+                           block_steps=97 if i == 1 else None)
+            for i, s in enumerate((4, 4, 5))]
+    # same seed, other material-removal blocks: the same run (the noise is a function of the
+    # step, not of the block)
+    assert np.array_equal(runs[0]["F_x"], runs[1]["F_x"])
+    assert np.array_equal(runs[0]["x.i_q"], runs[1]["x.i_q"])
+    assert not np.array_equal(runs[0]["x.i_q"], runs[2]["x.i_q"])
+    assert runs[0].meta["disturbances"] == ["current_sensor", "force_noise"]
