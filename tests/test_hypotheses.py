@@ -6,6 +6,7 @@ import pytest
 
 import cascade_tune as cst
 from cascade_tune import hypotheses as H
+from cascade_tune.sweep import line_key
 
 F_T = 66.33
 
@@ -23,9 +24,8 @@ def _summary(line_amp, ft_amp, floor=1e-3, f_line=19.5, f_half=None):
         out[f"{ax}.peaks.a@19.4Hz"] = floor if line_amp is None else line_amp
         out[f"{ax}.peaks.f@19.4Hz"] = None if line_amp is None else f_line
         for k in (1, 2):
-            key = H._fkey(k * F_T)
-            out[f"{ax}.peaks.a@{key}Hz"] = ft_amp * k
-            out[f"{ax}.peaks.f@{key}Hz"] = k * F_T
+            out[line_key(ax, "peaks", k * F_T)] = ft_amp * k
+            out[line_key(ax, "peaks", k * F_T, "f")] = k * F_T
     return out
 
 

@@ -37,8 +37,8 @@ an eccentric tool. Plausible ranges for a machine of this class (DNM 500 class, 
 
 Random numbers: the sensor noise is drawn inside the compiled step from a counter-based
 generator (SplitMix64 of ``(seed, axis, step, channel)``; Steele, Lea & Flood, *Fast
-splittable pseudorandom number generators*, OOPSLA 2014) so that a run does not depend on how
-it is split into blocks; the force variation is generated before the run with
+splittable pseudorandom number generators*, OOPSLA 2014) so that the noise of a step does not
+depend on how the run is split into blocks; the force variation is generated before the run with
 :func:`numpy.random.default_rng`. Both depend on the seed only.
 """
 

@@ -11,10 +11,10 @@ would be needed. Each is co-simulated by :func:`cascade_tune.sweep.sweep` at the
 (a) ``line_above_floor``: a line within 19.4 +- 1 Hz of the envelope spectrum and its ratio
     to the local floor (median of the spectrum within :data:`FLOOR_HALF_WIDTH_HZ` of 19.4 Hz
     outside +-2 Hz of it); a line counts when the ratio is >= :data:`LINE_FLOOR_RATIO`;
-(b) ``falls_with_kv``: its amplitude decreases monotonically over the K_v values, by at
-    least :data:`TREND_MIN_CHANGE` of its first value in all (null without a line);
-(c) ``ft_rises_with_kv``: the lines at f_t and 2 f_t rise monotonically, by at least
-    :data:`TREND_MIN_CHANGE` in all (the clean model's 2 f_t line rises ~1 % over K_v x 4);
+(b) ``falls_with_kv``: its amplitude falls over the K_v values (:func:`cascade_tune.verdict.
+    trend` with the relative noise :data:`TREND_MIN_CHANGE`; null without a line);
+(c) ``ft_rises_with_kv``: the lines at f_t and 2 f_t both rise (the same test; the clean
+    model's 2 f_t line rises ~1 % over K_v x 4);
 (d) ``stays_at_dt_half``: at dt/2 the line is still there (ratio >= LINE_FLOOR_RATIO)
     within :data:`DT_SHIFT_TOL_HZ` of its frequency (an alias of the sampling moves or
     vanishes); null where there is no line to check.
@@ -45,20 +45,21 @@ from .disturbances import (
     eccentric_runout,
 )
 from .experiment import Experiment
-from .sweep import _fkey, summarize, sweep
+from .sweep import line_key, summarize, sweep
+from .verdict import trend
 
 __all__ = ["Hypothesis", "default_hypotheses", "run_study", "evaluate", "LINE_FLOOR_RATIO",
            "KV_FACTORS"]
 
 #: A line is a local maximum within 19.4 +- TOL of at least this ratio to the local floor.
 LINE_FLOOR_RATIO = 3.0
-#: Half-width of the search for the line, Hz.
+#: Half-width of the search for the line, Hz (the report's).
 TOL_HZ = 1.0
 #: Local floor: median of the envelope spectrum within this distance of 19.4 Hz (Hz) ...
 FLOOR_HALF_WIDTH_HZ = 8.0
 #: ... outside this distance (the line's own bins), Hz.
 FLOOR_EXCLUDE_HZ = 2.0
-#: A trend over the K_v range: monotone and a total relative change of at least this.
+#: Relative noise of a trend over the K_v range (:func:`cascade_tune.verdict.trend`).
 TREND_MIN_CHANGE = 0.005
 #: At dt/2 the line must stay within this distance of its frequency, Hz.
 DT_SHIFT_TOL_HZ = 0.5
@@ -269,10 +270,10 @@ def default_hypotheses() -> list[Hypothesis]:
 def line_ratio(summary: dict, ax: str, f0: float = paper.MOTOR_RESONANCE_HZ):
     """``(frequency, amplitude, ratio to the local floor)`` of the line near ``f0`` on axis
     ``ax`` of a :func:`summarize` dict, or None without a local maximum there."""
-    fl = summary.get(f"{ax}.peaks.f@{_fkey(f0)}Hz")
+    fl = summary.get(line_key(ax, "peaks", f0, "f"))
     if fl is None:
         return None
-    a = summary[f"{ax}.peaks.a@{_fkey(f0)}Hz"]
+    a = summary[line_key(ax, "peaks", f0)]
     sp = summary["spectra"][f"{ax}.peaks"]
     f, s = np.asarray(sp["f"]), np.asarray(sp["a"])
     d = np.abs(f - f0)
@@ -281,10 +282,7 @@ def line_ratio(summary: dict, ax: str, f0: float = paper.MOTOR_RESONANCE_HZ):
 
 
 def _monotone(v, rising: bool) -> bool:
-    v = np.asarray(v, float)
-    if rising:
-        return bool(np.all(np.diff(v) > 0) and v[-1] >= (1 + TREND_MIN_CHANGE) * v[0])
-    return bool(np.all(np.diff(v) < 0) and v[-1] <= (1 - TREND_MIN_CHANGE) * v[0])
+    return trend(v, TREND_MIN_CHANGE)[0] == ("rises" if rising else "falls")
 
 
 def evaluate(summaries: list[dict], half: dict | None) -> dict:
@@ -301,12 +299,12 @@ def evaluate(summaries: list[dict], half: dict | None) -> dict:
         out["line_hz"][ax] = None if ln is None else ln[0]
         has = ln is not None and ln[2] >= LINE_FLOOR_RATIO
         complete = all(s is not None for s in summaries)
-        a19 = [s[f"{ax}.peaks.a@{_fkey(f0)}Hz"] for s in summaries] if complete else None
+        a19 = [s[line_key(ax, "peaks", f0)] for s in summaries] if complete else None
         out["falls_with_kv"][ax] = _monotone(a19, rising=False) if has and complete else None
         if complete:
             out["ft_rises_with_kv"][ax] = all(
-                _monotone([s[f"{ax}.peaks.a@{_fkey(mid['lines_hz'][k])}Hz"]
-                           for s in summaries], True) for k in (1, 2))
+                _monotone([s[line_key(ax, "peaks", mid["lines_hz"][k])] for s in summaries],
+                          True) for k in (1, 2))
         else:
             out["ft_rises_with_kv"][ax] = None
         if has and half is not None:
@@ -338,7 +336,7 @@ def _summaries(exp, h: Hypothesis, kvs, max_workers, window):
     e = h.apply(exp)
     if window is not None:
         e = e.with_window(t_end=e.t_start + window)
-    an = functools.partial(summarize, section=h.section)
+    an = functools.partial(summarize, section=h.section, tol_hz=TOL_HZ)
     res = sweep(e, kv=list(kvs), analyse=an, max_workers=max_workers)
     errors = [None if err is None else f"K_v = {kv:.4g} 1/s: {err.get('type', 'error')}: "
               f"{str(err.get('message', ''))[:120]}" for kv, err in zip(kvs, res.errors,
@@ -385,9 +383,9 @@ def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=
         v += "; failed: " + "; ".join(x for x in errors if x)
     row = {**base, **obs, "verdict": v, "errors": [x for x in errors if x],
            "dt_half_run": half is not None,
-           "amplitude_by_kv": {f"{ax}@{_fkey(f)}Hz": [None if s is None else
-                                                       s[f"{ax}.peaks.a@{_fkey(f)}Hz"]
-                                                       for s in sums]
+           "amplitude_by_kv": {line_key(ax, "peaks", f): [None if s is None else
+                                                          s[line_key(ax, "peaks", f)]
+                                                          for s in sums]
                                for ax in "xy" for f in mid["lines_hz"]},
            "wall_s": time.perf_counter() - t0}
     row["_spectra"] = mid["spectra"]
@@ -467,11 +465,15 @@ def _fmt_axes(d: dict, fmt) -> str:
     return " / ".join("-" if d[ax] is None else fmt(d[ax]) for ax in "xy")
 
 
-def markdown_table(rows: list[dict]) -> str:
-    """hypothesis | parameters | plausible? | (a) | (b) | (c) | (d) | verdict (X / Y)."""
+#: Columns of the study's table.
+COLUMNS = ("hypothesis", "parameters", "plausible?", "(a) line/floor X / Y",
+           "(b) falls with K_v", "(c) f_t rises", "(d) stays at dt/2", "verdict")
+
+
+def table_rows(rows: list[dict]) -> list[dict]:
+    """One dict per hypothesis with the :data:`COLUMNS` as text (per axis ``X / Y``)."""
     yn = {True: "yes", False: "no"}
-    out = ["| hypothesis | parameters | plausible? | (a) line/floor X / Y | (b) falls with K_v "
-           "| (c) f_t rises | (d) stays at dt/2 | verdict |", "|---|---|---|---|---|---|---|---|"]
+    out = []
     for r in rows:
         params = ", ".join(f"{k}={_short(v)}" for k, v in r["parameters"].items()
                            if k != "tuned") or "-"
@@ -484,14 +486,36 @@ def markdown_table(rows: list[dict]) -> str:
                 for ax in "xy") + "; " + params)
         plaus = yn[r["plausible"]] + ("" if r["plausible"]
                                       else " ({:g} x)".format(r["multiple_of_plausible"]))
-        out.append(
-            f"| {r['name']} | {params} | {plaus} | "
-            f"{_fmt_axes(r['line_above_floor'], lambda v: f'{v:.1f}')} | "
-            f"{_fmt_axes(r['falls_with_kv'], yn.get)} | "
-            f"{_fmt_axes(r['ft_rises_with_kv'], yn.get)} | "
-            f"{_fmt_axes(r['stays_at_dt_half'], yn.get)} | {r['verdict']}"
-            + (f"; {r['needed']}" if "needed" in r else "") + " |")
+        out.append(dict(zip(COLUMNS, (
+            r["name"], params, plaus,
+            _fmt_axes(r["line_above_floor"], lambda v: f"{v:.1f}"),
+            _fmt_axes(r["falls_with_kv"], yn.get), _fmt_axes(r["ft_rises_with_kv"], yn.get),
+            _fmt_axes(r["stays_at_dt_half"], yn.get),
+            r["verdict"] + (f"; {r['needed']}" if "needed" in r else "")), strict=True)))
+    return out
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The study's table in Markdown (:func:`table_rows`)."""
+    out = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for t in table_rows(rows):
+        out.append("| " + " | ".join(str(t[c]).replace("|", "\\|") for c in COLUMNS) + " |")
     return "\n".join(out)
+
+
+def criteria() -> str:
+    """The study's method and thresholds in one paragraph (for the report and notebook)."""
+    return (
+        "Each hypothesis is a set of the models of cascade_tune.disturbances (and the "
+        "cutter's runout) at the upper end of its plausible range (plausible = yes) or at the "
+        "multiple of it that a line needs; co-simulated at K_v = "
+        + " / ".join(f"{f:g}" for f in KV_FACTORS) + " x the tuned value, envelope spectrum "
+        f"(one knot per carrier period) of section A. (a) ratio of the line within "
+        f"{paper.MOTOR_RESONANCE_HZ} +- {TOL_HZ:g} Hz to the local floor (median within "
+        f"+-{FLOOR_HALF_WIDTH_HZ:g} Hz outside +-{FLOOR_EXCLUDE_HZ:g} Hz), a line from "
+        f">= {LINE_FLOOR_RATIO:g}; (b) its amplitude falls, (c) the f_t and 2 f_t lines "
+        f"rise with K_v, beyond a relative noise of {TREND_MIN_CHANGE:.1%}; (d) the line "
+        f"stays within {DT_SHIFT_TOL_HZ:g} Hz at dt/2. '-': no line to judge or not run.")
 
 
 def conclusion(rows: list[dict]) -> str:
@@ -510,8 +534,8 @@ def best(rows: list[dict], n: int = 2) -> list[dict]:
     (plausible or scaled), the clean model and failed runs aside."""
     def key(r):
         ratios = [v for v in r["line_above_floor"].values() if v is not None]
-        amp = max(r["amplitude_by_kv"][f"{ax}@19.4Hz"][len(r["kv"]) // 2] or 0.0
-                  for ax in "xy")
+        amp = max(r["amplitude_by_kv"][line_key(ax, "peaks", paper.MOTOR_RESONANCE_HZ)]
+                  [len(r["kv"]) // 2] or 0.0 for ax in "xy")
         return (max(ratios) if ratios else 0.0, amp)
 
     out, seen = [], set()

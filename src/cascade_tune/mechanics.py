@@ -39,7 +39,8 @@ bearings are springs in series, ``1/k_ax = 1/k_screw + 1/k_nut + 1/k_bearing`` w
 lowest axis mode (the table on ``k_ax``, ``sqrt(k_ax/m)/(2 pi)``).
 
 The paper's four eigenfrequencies are single-element values ``sqrt(k/J)/(2 pi)``
-(:func:`element_frequencies`); the coupled chain's modes differ (:func:`modal_analysis`).
+(docs/model.md §2.4; :func:`element_frequencies`); the coupled chain's modes differ
+(:func:`modal_analysis`).
 """
 
 from __future__ import annotations
@@ -411,8 +412,7 @@ def converged_modes(axis: Axis, n_modes: int | None = None, rtol: float = 1e-3) 
 def element_frequencies(axis: Axis) -> dict[str, float]:
     """The paper's four eigenfrequencies as single-element values ``sqrt(k/J)/(2 pi)``, Hz.
 
-    The values 425.9 / 1154.2 / 279.9 / 199.1 Hz of the paper (Sect. 4) fit only as (README,
-    "Eigenfrequencies"):
+    docs/model.md §2.4: the values 425.9 / 1154.2 / 279.9 / 199.1 Hz (paper Sect. 4) fit only as:
 
     * ``ball_screw``: the screw alone, ``sqrt(k_s/J_s)`` (= ``sqrt(G/rho)/L``);
     * ``rotor_on_coupling`` ("serially connected mechanical elements"): the motor rotor on the
