@@ -37,6 +37,7 @@ no dt/2 runs and no search for the needed values; otherwise the whole study (sev
 """)
 code("""
 import os
+import textwrap
 import time
 
 import matplotlib.pyplot as plt
@@ -51,8 +52,7 @@ if QUICK:
     keep = ("clean model", "encoder", "stochastic", "all plausible")
     cands = [h for h in cands if h.name.startswith(keep)]
 print("hypotheses:", "; ".join(h.name for h in cands))
-print(f"line threshold: >= {hyp.LINE_FLOOR_RATIO:g} x the local floor; K_v factors "
-      f"{hyp.KV_FACTORS}; trend threshold {hyp.TREND_MIN_CHANGE:.1%}")
+print(textwrap.fill(hyp.criteria(), 100))
 """)
 code("""
 t0 = time.perf_counter()
