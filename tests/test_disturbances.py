@@ -220,3 +220,36 @@ def test_cosimulation_same_seed_same_result():
     assert np.array_equal(runs[0]["x.i_q"], runs[1]["x.i_q"])
     assert not np.array_equal(runs[0]["x.i_q"], runs[2]["x.i_q"])
     assert runs[0].meta["disturbances"] == ["current_sensor", "force_noise"]
+
+
+def _steady_amplitude(r, sig, f, skip=0.3):
+    t = r.t
+    k0 = int(skip * len(t))
+    n = int(int((len(t) - k0) * (t[1] - t[0]) * f) / f / (t[1] - t[0]))
+    sl = slice(k0, k0 + n)
+    return _sine_amplitude(t[sl], np.asarray(r[sig])[sl], f)
+
+
+@pytest.mark.parametrize("case", ["cogging", "current offset"])
+def test_linear_model_predicts_the_nonlinear_response(axis, case):
+    """The linear parts of the models (disturbances.linear_disturbance_model) give the table
+    acceleration of the co-simulated drive at the disturbance frequency within 3 % (the
+    report's linear-vs-co-simulation threshold: sample-and-hold as half-period delays)."""
+    from cascade_tune.disturbances import LINEAR_INPUTS, linear_disturbance_model
+
+    v = 0.05 if case == "cogging" else 0.1
+    f_rot = v / axis.screw.lead
+    if case == "cogging":
+        d = Disturbances(torque_ripple=TorqueRipple(cogging_orders=(24,),
+                                                    cogging_amplitudes=(0.2,)))
+        f, amp, inp = 24 * f_rot, 0.2, "M_d"
+    else:
+        cs = CurrentSensor(full_scale=60.0, offset=(0.3, -0.1, 0.05))
+        d = Disturbances(current_sensor=cs)
+        f, amp, inp = axis.motor.pole_pairs * f_rot, cs.offset_vector(), "n_i_q"
+    r = _constant_speed(axis, v, 30 / f, d)
+    measured = _steady_amplitude(r, "a_table", f)
+    lin = linear_disturbance_model(cst.linear_model(axis))
+    H = lin.frequency_response("disturbance", np.array([2 * np.pi * f]))
+    predicted = abs(H[0, 0, LINEAR_INPUTS.index(inp)]) * amp
+    assert measured == pytest.approx(predicted, rel=0.03), (f, measured, predicted)

@@ -444,3 +444,55 @@ def ripple_torque(theta, i_q, p, cp):
         M += kq * cp[b + DP_FLUX + MAX_HARM + i] * math.cos(cp[b + DP_FLUX + i] * p * theta)
     return M
 
+
+
+# =========================================================================== linear model
+#: Inputs of :func:`linear_disturbance_model`: error of the measured q current (A), of the
+#: measured position (m) and of the measured motor speed (rad/s), torque on the rotor (N m).
+LINEAR_INPUTS = ("n_i_q", "n_x", "n_w", "M_d")
+
+
+def linear_disturbance_model(lin):
+    """The linear cascade of ``lin`` (:func:`cascade_tune.linear_model`) with the inputs of
+    the models that are linear, :data:`LINEAR_INPUTS`, and the outputs ``a_t`` and ``x_t``.
+
+    The same blocks as the closed cascade, with the measurement errors added where the drive
+    measures (:func:`measured_currents`: ``e_i_q = i_q* - (i_q + n_i_q)``; the encoder:
+    ``x_meas = x + n_x``, ``omega_meas = omega_m + n_w``) and the ripple torque where the
+    plant takes it (:func:`ripple_torque`: ``J_1 domega_1/dt += M_d``). So a current offset
+    ``o`` acts as ``n_i_q`` of amplitude ``|Clarke(o)|`` at ``f_e``, a cogging harmonic as
+    ``M_d`` at ``n f_rot``, an interpolation error ``e_i`` as ``n_x = r e_i`` and
+    ``n_w = de_i/dt``; quantisation and clipping are not linear. Returns a copy of ``lin`` in
+    which the model is ``"disturbance"`` (``lin2.frequency_response("disturbance", omega)``,
+    exact delays, shape ``(n_omega, 2, 4)``).
+    """
+    import control as ct
+
+    from .linear import _Spec
+    from .plant import axis_plant
+
+    P = lin._blocks["plant"]
+    plant = axis_plant(lin.axis, rigid=lin.rigid)
+    A, B, C, D = (np.asarray(M, float) for M in (P.A, P.B, P.C, P.D))
+    b = np.zeros((A.shape[0], 1))
+    b[plant.i_motor_speed, 0] = 1.0 / plant.J[0]
+    i_w = plant.i_table + plant.n_mass
+    d = np.zeros((C.shape[0], 1))
+    d[list(P.output_labels).index("a_t"), 0] = lin.axis.r * b[i_w, 0]
+    blocks = dict(lin._blocks)
+    blocks["plant"] = ct.ss(A, np.hstack([B, b]), C, np.hstack([D, d]),
+                            inputs=list(P.input_labels) + ["M_d"], outputs=P.output_labels,
+                            states=P.state_labels, name="plant")
+    blocks["sum_iq"] = ct.summing_junction(["i_q_ref", "-i_q", "-n_i_q"], "e_i_q",
+                                           name="sum_iq")
+    x_src = lin._blocks["enc"].input_labels[0]
+    blocks["enc"] = ct.summing_junction([x_src, "n_x"], "x_meas", name="enc")
+    filt = lin._blocks["filt"]
+    blocks["meas_w"] = ct.summing_junction(["omega_m", "n_w"], "omega_m_meas", name="meas_w")
+    blocks["filt"] = ct.ss(filt.A, filt.B, filt.C, filt.D, inputs=["omega_m_meas"],
+                           outputs=filt.output_labels, states=filt.state_labels, name="filt")
+    cas = lin._specs["cascade"]
+    spec = _Spec(tuple(cas.blocks) + ("meas_w",), LINEAR_INPUTS, ("a_t", "x_t"),
+                 tuple(cas.ignore) + tuple(cas.inputs))
+    return dataclasses.replace(lin, _blocks=blocks, _specs={**lin._specs, "disturbance": spec},
+                               _cache={})
