@@ -508,7 +508,8 @@ def criteria() -> str:
     return (
         "Each hypothesis is a set of the models of cascade_tune.disturbances (and the "
         "cutter's runout) at the upper end of its plausible range (plausible = yes) or at the "
-        "multiple of it that a line needs; co-simulated at K_v = "
+        "multiple of it that a line needs (for the tuned resonance the multiple divides the "
+        f"damping {PLAUSIBLE_MIN_DAMPING:g}); co-simulated at K_v = "
         + " / ".join(f"{f:g}" for f in KV_FACTORS) + " x the tuned value, envelope spectrum "
         f"(one knot per carrier period) of section A. (a) ratio of the line within "
         f"{paper.MOTOR_RESONANCE_HZ} +- {TOL_HZ:g} Hz to the local floor (median within "
