@@ -87,8 +87,11 @@ def test_cogging_appears_at_order_times_rotation_frequency(axis):
 
 
 def test_current_offset_gives_torque_ripple_at_fe_with_the_analytic_amplitude(axis):
-    v = 0.1
-    f_e = axis.motor.pole_pairs * v / axis.screw.lead  # 25 Hz
+    # f_e = 2.5 Hz, far below the current loop's ~530 Hz crossover, where the loop puts the
+    # measured current on its set-point up to ~f_e/f_c (at 25 Hz the speed loop's reaction to
+    # the ripple, tracked by the current loop, adds ~3 %)
+    v = 0.01
+    f_e = axis.motor.pole_pairs * v / axis.screw.lead
     cs = CurrentSensor(full_scale=60.0, offset=(0.3, -0.1, 0.05))
     r = _constant_speed(axis, v, 20 / f_e, Disturbances(current_sensor=cs))
     k_T = axis.motor.k_T
@@ -101,7 +104,7 @@ def test_current_offset_gives_torque_ripple_at_fe_with_the_analytic_amplitude(ax
     amp = _sine_amplitude(r.t[sl], ripple[sl], f_e)
     assert cs.offset_vector() == pytest.approx(
         math.hypot(2 / 3 * (0.3 - 0.5 * (-0.1 + 0.05)), (-0.1 - 0.05) / math.sqrt(3)))
-    assert amp == pytest.approx(k_T * cs.offset_vector(), rel=0.03)
+    assert amp == pytest.approx(k_T * cs.offset_vector(), rel=0.005)
     # and no ripple at f_e without the offset
     r0 = _constant_speed(axis, v, 20 / f_e, None)
     amp0 = _sine_amplitude(r0.t[sl], (r0["M_M"] - k_T * r0["i_q_ref"])[sl], f_e)
