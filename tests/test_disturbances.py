@@ -240,7 +240,7 @@ def test_linear_model_predicts_the_nonlinear_response(axis, case):
     report's linear-vs-co-simulation threshold: sample-and-hold as half-period delays)."""
     from cascade_tune.disturbances import LINEAR_INPUTS, linear_disturbance_model
 
-    v = 0.05 if case == "cogging" else 0.1
+    v = 0.05  # cogging order 24 at 75 Hz, the current offset at f_e = 12.5 Hz
     f_rot = v / axis.screw.lead
     if case == "cogging":
         d = Disturbances(torque_ripple=TorqueRipple(cogging_orders=(24,),

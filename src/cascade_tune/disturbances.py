@@ -56,7 +56,8 @@ from ._toml import ParameterError, build, field, validate
 
 __all__ = ["Encoder", "CurrentSensor", "TorqueRipple", "ForceNoise", "Disturbances",
            "load_disturbances", "PLAUSIBLE", "force_factor", "eccentric_runout",
-           "force_noise_psd", "pack", "DP_SIZE", "DS_SIZE"]
+           "force_noise_psd", "pack", "DP_SIZE", "DS_SIZE", "linear_disturbance_model",
+           "LINEAR_INPUTS"]
 
 #: Maximal number of harmonics per ripple kind packed for the kernel.
 MAX_HARM = 6
