@@ -135,3 +135,25 @@ def test_console_table_wraps_cells_instead_of_cutting(sabotaged):
         for c in ("quantity", "ours", "deviation", "verdict"):
             for word in str(r[c]).split():
                 assert word in text, (c, word)
+
+
+def test_report_carries_the_hypothesis_study(sabotaged):
+    out, rep = sabotaged
+    d = json.loads((out / "report.json").read_text())
+    hyps = d["hypotheses"]
+    assert len(hyps) >= 8 and hyps[0]["name"] == "clean model"
+    for h in hyps:
+        assert set(h) >= {"name", "parameters", "plausible", "line_above_floor",
+                          "falls_with_kv", "ft_rises_with_kv", "stays_at_dt_half", "verdict"}
+        assert isinstance(h["plausible"], bool)
+        for k in ("line_above_floor", "falls_with_kv", "ft_rises_with_kv", "stays_at_dt_half"):
+            assert set(h[k]) == {"x", "y"}
+        # quick mode: no dt/2 runs
+        assert h["stays_at_dt_half"] == {"x": None, "y": None}
+    text = (out / "report.md").read_text()
+    assert "## What excites the 19.4 Hz line: hypothesis study" in text
+    assert (out / "hypotheses_best_spectra.png").stat().st_size > 10_000
+    for r in rep.rows:
+        if r["quantity"].startswith(("resonance line", "Fig. 9: envelope line resonance")):
+            assert "Hypothesis study (its table)" in r["reason"]
+    assert any("hypothesis study" in n for n in rep.not_run)

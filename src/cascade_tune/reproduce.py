@@ -333,6 +333,9 @@ def _hypothesis_study(rep: Report, exp, quick, outdir, say, workers) -> None:
     rows = hypotheses.run_study(exp, quick=quick, max_workers=workers,
                                 progress=lambda m: say("  " + m.strip()))
     rep.hypotheses = hypotheses.public(rows)
+    if quick:
+        rep.not_run.append("hypothesis study: dt/2 runs and the search for the needed values "
+                           "(quick)")
     concl = hypotheses.conclusion(rows)
     note = (hypotheses.criteria() + " " + concl[0].upper() + concl[1:] + "."
             + (" Quick: 1.5 s of the first section, no dt/2 runs, no search for the needed "
