@@ -62,6 +62,15 @@ def test_trend_threshold():
     assert H.evaluate(flat, None)["ft_rises_with_kv"]["x"] is False
 
 
+def test_trend_threshold_is_the_measured_noise_of_the_line():
+    # f_t rises 3 %: a trend against the default floor, but not against a measured noise of
+    # 5 % on axis x (the rule of the Fig. 9 rows); axis y keeps the default floor
+    rising = [_summary(6e-3, ft) for ft in (0.600, 0.609, 0.618)]
+    assert H.evaluate(rising, None)["ft_rises_with_kv"]["x"] is True
+    obs = H.evaluate(rising, None, noise={("x", 1): 0.05, ("x", 2): 0.05})
+    assert obs["ft_rises_with_kv"]["x"] is False
+
+
 def test_hypotheses_do_not_change_the_default_and_stay_plausible():
     exp = cst.load_experiment("paper_2022")
     hyps = H.default_hypotheses()

@@ -281,14 +281,22 @@ def line_ratio(summary: dict, ax: str, f0: float = paper.MOTOR_RESONANCE_HZ):
     return float(fl), float(a), float(a / floor) if floor > 0 else float("inf")
 
 
-def _monotone(v, rising: bool) -> bool:
-    return trend(v, TREND_MIN_CHANGE)[0] == ("rises" if rising else "falls")
+def _monotone(v, rising: bool, noise: float = TREND_MIN_CHANGE) -> bool:
+    return trend(v, max(TREND_MIN_CHANGE, noise))[0] == ("rises" if rising else "falls")
 
 
-def evaluate(summaries: list[dict], half: dict | None) -> dict:
+def evaluate(summaries: list[dict], half: dict | None, noise: dict | None = None) -> dict:
     """Observations (a)-(d) per axis from the summaries over K_v (ascending; the tuned K_v
     in the middle; None for a failed run: no trend then) and the summary at dt/2 of the
-    tuned K_v (or None)."""
+    tuned K_v (or None).
+
+    ``noise``: relative numerical uncertainty per ``(axis, k)`` (k = 0 the resonance line,
+    1 and 2 the f_t and 2 f_t lines), as the reproduction measures it for Fig. 9 (the larger
+    of the dt/2 change and the peak-envelope vs band-Hilbert difference); a trend counts
+    only beyond ``max(TREND_MIN_CHANGE, noise)``, so the study and the Fig. 9 rows judge a
+    trend by the same rule. Missing entries: :data:`TREND_MIN_CHANGE`.
+    """
+    noise = noise or {}
     mid = summaries[len(summaries) // 2]
     out: dict[str, dict] = {"line_above_floor": {}, "line_hz": {}, "falls_with_kv": {},
                             "ft_rises_with_kv": {}, "stays_at_dt_half": {}}
@@ -300,11 +308,12 @@ def evaluate(summaries: list[dict], half: dict | None) -> dict:
         has = ln is not None and ln[2] >= LINE_FLOOR_RATIO
         complete = all(s is not None for s in summaries)
         a19 = [s[line_key(ax, "peaks", f0)] for s in summaries] if complete else None
-        out["falls_with_kv"][ax] = _monotone(a19, rising=False) if has and complete else None
+        out["falls_with_kv"][ax] = (_monotone(a19, False, noise.get((ax, 0), 0.0))
+                                    if has and complete else None)
         if complete:
             out["ft_rises_with_kv"][ax] = all(
                 _monotone([s[line_key(ax, "peaks", mid["lines_hz"][k])] for s in summaries],
-                          True) for k in (1, 2))
+                          True, noise.get((ax, k), 0.0)) for k in (1, 2))
         else:
             out["ft_rises_with_kv"][ax] = None
         if has and half is not None:
@@ -351,8 +360,9 @@ def _has_line(summary) -> bool:
 
 
 def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=None,
-              window=None) -> dict:
-    """Co-simulate one hypothesis over ``kvs`` (and at dt/2 if it shows a line)."""
+              window=None, noise: dict | None = None) -> dict:
+    """Co-simulate one hypothesis over ``kvs`` (and at dt/2 if it shows a line); ``noise``
+    as in :func:`evaluate`."""
     from .tuning import TuningError
 
     t0 = time.perf_counter()
@@ -377,7 +387,7 @@ def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=
     if mid is None:
         return _failed(base, "co-simulation failed at the tuned K_v: " + errors[len(sums) // 2],
                        t0)
-    obs = evaluate(sums, half)
+    obs = evaluate(sums, half, noise)
     v = verdict(obs)
     if any(errors):
         v += "; failed: " + "; ".join(x for x in errors if x)
@@ -400,12 +410,13 @@ def _failed(base: dict, why: str, t0: float) -> dict:
 
 
 def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_workers=None,
-              progress=None) -> list[dict]:
+              progress=None, noise: dict | None = None) -> list[dict]:
     """Run every hypothesis at its plausible values and, where it gives no line, search the
     multiple of the plausible values that would be needed (:data:`ESCALATION`, at the tuned
     K_v; the first multiple with a line is then evaluated fully).
 
     ``quick``: 1.5 s of section A, no escalation, no dt/2 runs (a smoke run).
+    ``noise``: the measured trend noise per ``(axis, k)`` (:func:`evaluate`).
     Rows carry ``_spectra`` (envelope spectra at the tuned K_v) for the figures.
     """
     from .tuning import TuningError
@@ -419,7 +430,7 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
     for h in hyps:
         say(f"  hypothesis: {h.name}")
         row = study_one(exp, h, kvs, dt_half=not quick, max_workers=max_workers,
-                        window=window)
+                        window=window, noise=noise)
         rows.append(row)
         if quick or h.scale is None or row["verdict"] != "no line":
             continue  # a line at plausible values is judged as it is, not scaled
@@ -439,7 +450,8 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
                            f"no line up to {ESCALATION[-1]:g} x the plausible values")
             continue
         say(f"  hypothesis: {needed.name} (needed for a line)")
-        r2 = study_one(exp, needed, kvs, dt_half=True, max_workers=max_workers, window=window)
+        r2 = study_one(exp, needed, kvs, dt_half=True, max_workers=max_workers, window=window,
+                       noise=noise)
         row["needed"] = f"a line from {needed.multiple:g} x the plausible values"
         rows.append(r2)
     return rows
@@ -515,7 +527,8 @@ def criteria() -> str:
         f"{paper.MOTOR_RESONANCE_HZ} +- {TOL_HZ:g} Hz to the local floor (median within "
         f"+-{FLOOR_HALF_WIDTH_HZ:g} Hz outside +-{FLOOR_EXCLUDE_HZ:g} Hz), a line from "
         f">= {LINE_FLOOR_RATIO:g}; (b) its amplitude falls, (c) the f_t and 2 f_t lines "
-        f"rise with K_v, beyond a relative noise of {TREND_MIN_CHANGE:.1%}; (d) the line "
+        f"rise with K_v, beyond the noise of the same line that the Fig. 9 rows measure (at "
+        f"least {TREND_MIN_CHANGE:.1%}); (d) the line "
         f"stays within {DT_SHIFT_TOL_HZ:g} Hz at dt/2. '-': no line to judge or not run.")
 
 

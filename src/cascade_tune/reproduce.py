@@ -331,7 +331,9 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
 
     say("[8/8] hypothesis study: what could excite the resonance line")
     t0 = time.perf_counter()
-    _hypothesis_study(rep, exp, quick, outdir if figures else None, say, workers)
+    noise = {(ax, 0 if k is None else k): trends[(ln, ax)]["noise"]
+             for ln, k in FIG9_LINES.items() for ax in exp.axes}
+    _hypothesis_study(rep, exp, quick, outdir if figures else None, say, workers, noise)
     rep.timing["hypothesis study"] = time.perf_counter() - t0
 
     if figures:
@@ -345,13 +347,13 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
     return rep
 
 
-def _hypothesis_study(rep: Report, exp, quick, outdir, say, workers) -> None:
+def _hypothesis_study(rep: Report, exp, quick, outdir, say, workers, noise=None) -> None:
     """:func:`cascade_tune.hypotheses.run_study`: its table, ``report.json["hypotheses"]``,
     the figure of the best two next to the clean model, and a citation in the resonance-line
     rows of the verdict table."""
     from . import hypotheses, plots
 
-    rows = hypotheses.run_study(exp, quick=quick, max_workers=workers,
+    rows = hypotheses.run_study(exp, quick=quick, max_workers=workers, noise=noise,
                                 progress=lambda m: say("  " + m.strip()))
     rep.hypotheses = hypotheses.public(rows)
     if quick:
