@@ -39,8 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from . import disturbances as _dist
 from ._jit import njit
 from ._toml import ParameterError
+from .disturbances import measured_angle, measured_currents, measured_speed, ripple_torque
 from .errors import ArgumentError, check_instance, check_integer, check_number
 from .motor import _torque
 from .params import Axis, CascadeGains
@@ -77,12 +79,14 @@ CP_SIZE = 27
  CS_sat) = range(13)
 CS_BUF = 13  # delay line: 2 * MAX_DELAY slots (alpha, beta), oldest first
 MAX_DELAY = 4
-CS_SIZE = CS_BUF + 2 * MAX_DELAY
+CS_SIZE = CS_BUF + 2 * MAX_DELAY + _dist.DS_SIZE  # + states of the sensor models (last)
 
 #: Recorded per-step signals after the N positions and N speeds (see :func:`signal_names`).
 DRIVE_SIGNALS = ("i_d", "i_q", "u_d", "u_q", "M_M", "a_table", "e_x", "omega_ref", "M_ref",
                  "i_q_ref", "x_ref", "F_L", "x_table", "v_table", "I_w", "I_d", "I_q")
 N_EXTRA = len(DRIVE_SIGNALS)
+#: What the set-point input commands: table position (m), motor speed (rad/s), torque (N m).
+DRIVE_MODES = ("position", "speed", "torque")
 
 
 def signal_names(chain_names) -> list[str]:
@@ -98,15 +102,23 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
     r = cp[CP_r]
     p = cp[CP_p]
     w = x[2 + N]
-    if cp[CP_speed_mode] > 0.5:  # speed-controlled drive: the set-point is omega* itself
+    mode = cp[CP_speed_mode]
+    if mode > 1.5:  # torque-controlled drive: the set-point is the torque M* itself
+        if k % int(cp[CP_ns]) == 0:
+            M = min(max(x_ref, -cp[CP_Mmax]), cp[CP_Mmax])
+            cs[CS_Mref] = M
+            cs[CS_iqref] = M / cp[CP_kT]
+            cs[CS_sat] = 0.0 if M == x_ref else (1.0 if M > 0 else -1.0)
+    elif mode > 0.5:  # speed-controlled drive: the set-point is omega* itself
         cs[CS_wref] = x_ref
     elif k % int(cp[CP_np]) == 0:
         i_fb = 2 + N - 1 if cp[CP_fbtab] > 0.5 else 2
-        ex = x_ref - r * x[i_fb]
+        ex = x_ref - r * measured_angle(x[i_fb], cp)
         cs[CS_ex] = ex
         cs[CS_wref] = (cp[CP_kv] * ex + cp[CP_kffv] * v_ref) / r
-    if k % int(cp[CP_ns]) == 0:
-        wf = cs[CS_wf] + cp[CP_alpha] * (w - cs[CS_wf])
+    if mode < 1.5 and k % int(cp[CP_ns]) == 0:
+        w_m = measured_speed(x[2], w, cp[CP_Ts], cp, cs)
+        wf = cs[CS_wf] + cp[CP_alpha] * (w_m - cs[CS_wf])
         cs[CS_wf] = wf
         ew = cs[CS_wref] - wf
         M = cp[CP_kp] * (ew + cs[CS_Iw] / cp[CP_ti])
@@ -123,8 +135,7 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
         cs[CS_iqref] = M / cp[CP_kT]
         cs[CS_sat] = sat
     if k % int(cp[CP_nc]) == 0:
-        i_d = x[0]
-        i_q = x[1]
+        i_d, i_q = measured_currents(k, x[0], x[1], p * measured_angle(x[2], cp), cp)
         we = p * w
         ed = -i_d
         eq = cs[CS_iqref] - i_q
@@ -182,6 +193,7 @@ def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f0, f1, xp,
     u[1] = -s * cs[CS_ua] + c * cs[CS_ub]
     u[2] = F_L
     _derivative(x, u, pk, J, k, d, f0)
+    f0[2 + N] += ripple_torque(x[2], x[1], p, cp) / J[0]  # disturbances.TorqueRipple
     for i in range(n):
         acc = x[i]
         phf = 0.0
@@ -191,6 +203,7 @@ def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f0, f1, xp,
         xp[i] = acc
         h[i] = phf
     _derivative(xp, u, pk, J, k, d, f1)
+    f1[2 + N] += ripple_torque(xp[2], xp[1], p, cp) / J[0]
     inv_dt = 1.0 / cp[CP_dt]
     for j in range(n):
         f1[j] = (f1[j] - h[j]) * inv_dt
@@ -356,7 +369,7 @@ class DriveModel:
 def controller_vector(axis: Axis, gains: CascadeGains, dt: float) -> np.ndarray:
     """Pack gains, limits and sampling of the cascade for the compiled controller."""
     c, m, lim = axis.control, axis.motor, axis.limits
-    cp = np.zeros(CP_SIZE)
+    cp = np.zeros(CP_SIZE + _dist.DP_SIZE)  # disturbance block last (disturbances.pack)
     cp[CP_nc], cp[CP_ns], cp[CP_np] = controller_ratios(axis, dt)
     cp[CP_kv], cp[CP_kp], cp[CP_ti] = gains.kv, gains.kp, gains.ti
     cp[CP_kpi], cp[CP_tii] = gains.kp_i, gains.ti_i
@@ -446,11 +459,18 @@ def check_step(axis: Axis, dt: float, rigid: bool = False) -> None:
 
 
 def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
-                rigid: bool = False, mode: str = "position") -> DriveModel:
+                rigid: bool = False, mode: str = "position", disturbances=None,
+                axis_index: int = 0) -> DriveModel:
     """Assemble the discrete nonlinear axis (module docstring) for fixed step ``dt``.
+
+    ``disturbances`` (:class:`cascade_tune.disturbances.Disturbances`) switches on the
+    encoder, current-sensor and torque-ripple models of this axis; ``axis_index`` makes its
+    random stream differ from the other axis'.
 
     ``mode="speed"`` opens the position loop: the set-point input is then the motor speed
     reference ``omega*`` in rad/s (a speed-controlled drive; used for speed-loop FRFs).
+    ``mode="torque"`` opens the speed loop too: the set-point is the torque ``M*`` in N m
+    (clamped to ``k_T i_max``; a torque-controlled drive, for mechanical FRFs).
 
     Raises
     ------
@@ -469,10 +489,11 @@ def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
     if stiff > FRICTION_STIFFNESS_LIMIT:
         check_step(axis, dt, rigid=rigid)  # raises with the keys and the remedy
     Phi, G0, G1 = discretise(A0, dt)
-    if mode not in ("position", "speed"):
-        raise ValueError(f"mode must be 'position' or 'speed', got {mode!r}")
+    if mode not in DRIVE_MODES:
+        raise ValueError(f"mode must be one of {DRIVE_MODES}, got {mode!r}")
     cp = controller_vector(axis, gains, dt)
-    cp[CP_speed_mode] = 1.0 if mode == "speed" else 0.0
+    cp[CP_speed_mode] = float(DRIVE_MODES.index(mode))
+    cp[-_dist.DP_SIZE:] = _dist.pack(disturbances, axis.motor.k_T, axis_index)
     dm = DriveModel(axis=axis, gains=gains, plant=plant, dt=dt, A0=A0, B0=B0, Phi=Phi, G0=G0,
                     G1=G1, cp=cp, x=np.zeros(plant.n_states), cs=np.zeros(CS_SIZE))
     dm.set_initial()
@@ -489,7 +510,9 @@ def initial_state(dm: DriveModel, x_ref0: float, v0: float, F_L0: float, steady:
     P, cp = dm.plant, dm.cp
     N, r = P.n_mass, cp[CP_r]
     cs = np.zeros(CS_SIZE)
-    if cp[CP_speed_mode] > 0.5:  # set-point is omega*: x_ref0 is the speed
+    if cp[CP_speed_mode] > 1.5:  # set-point is M*: x_ref0 is a torque; motion from v0
+        x_ref0 = 0.0
+    elif cp[CP_speed_mode] > 0.5:  # set-point is omega*: x_ref0 is the speed
         v0, x_ref0 = x_ref0 * r, 0.0
         steady = v0 != 0.0
     if not steady:
@@ -566,6 +589,8 @@ def simulate_axis(
     *,
     steady_start: bool | None = None,
     rigid: bool = False,
+    mode: str = "position",
+    disturbances=None,
     chunk: int = 20000,
 ) -> SimResult:
     """Simulate one controlled feed axis at fixed step ``dt``.
@@ -578,7 +603,9 @@ def simulate_axis(
     t_end, dt : float
         Duration and fixed step, s.
     setpoint : float, array or callable
-        Table position set-point x*(t), m (array: one value per step ``t_k = k dt``).
+        Table position set-point x*(t), m (array: one value per step ``t_k = k dt``); with
+        ``mode="speed"`` the motor speed set-point (rad/s), with ``mode="torque"`` the
+        torque set-point M*(t) (N m).
     load_force : float, array or callable, optional
         Process force on the moved part in the axis direction, N.
     velocity : float, array or callable, optional
@@ -588,6 +615,12 @@ def simulate_axis(
         Start in steady motion at ``v*(0)`` instead of at rest. Default: only when
         ``velocity`` is given and ``v*(0) != 0`` (a numerically differentiated step is never
         taken for a motion).
+    mode : {"position", "speed", "torque"}
+        Which loops are closed (:func:`drive_model`). In the speed and torque modes
+        ``velocity`` defaults to zero; a torque-controlled run with ``velocity=v0`` starts in
+        steady motion at ``v0`` (the set-point must then hold the friction torque).
+    disturbances : Disturbances, optional
+        Encoder, current-sensor and torque-ripple models (:mod:`cascade_tune.disturbances`).
 
     Returns
     -------
@@ -618,10 +651,12 @@ def simulate_axis(
         raise ArgumentError(fn, "t_end", f"{t_end} s is shorter than one step dt = {dt} s")
     t = np.arange(n) * dt
     xr = _as_series(setpoint, t, "setpoint", bound=plausible_range("m"))
-    vr = np.gradient(xr, dt) if velocity is None else _as_series(velocity, t, "velocity",
-                                                                 bound=plausible_range("m/s"))
+    if velocity is not None:
+        vr = _as_series(velocity, t, "velocity", bound=plausible_range("m/s"))
+    else:
+        vr = np.gradient(xr, dt) if mode == "position" else np.zeros_like(t)
     F = _as_series(load_force, t, "load_force")
-    dm = drive_model(axis, gains, dt, rigid=rigid)
+    dm = drive_model(axis, gains, dt, rigid=rigid, mode=mode, disturbances=disturbances)
     if steady_start is None:
         steady_start = velocity is not None and vr[0] != 0.0
     dm.set_initial(xr[0], vr[0] if steady_start else 0.0, F[0], steady=steady_start)

@@ -148,6 +148,8 @@ class Report:
     figures: list = field(default_factory=list)
     details: dict = field(default_factory=dict)
     timing: dict = field(default_factory=dict)
+    #: the hypothesis study (:mod:`cascade_tune.hypotheses`), one dict per hypothesis
+    hypotheses: list = field(default_factory=list)
 
     @property
     def rows(self) -> list[dict]:
@@ -167,7 +169,8 @@ class Report:
     def as_dict(self) -> dict:
         return {"rows": self.rows, "counts": self.counts(), "not_run": self.not_run,
                 "warnings": self.warnings,
-                "tables": [t.as_dict() for t in self.tables[1:]], "figures": self.figures,
+                "tables": [t.as_dict() for t in self.tables[1:]], "hypotheses": self.hypotheses,
+                "figures": self.figures,
                 "thresholds": THRESHOLDS, "details": self.details, "timing": self.timing}
 
     def markdown(self) -> str:
@@ -266,14 +269,14 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
     rep = Report()
     t_all = time.perf_counter()
 
-    say("[1/7] element frequencies and coupled modes")
+    say("[1/8] element frequencies and coupled modes")
     _mechanics_rows(exp, rep)
-    say("[2/7] tuned cascade: closed-loop resonance (linear model)")
+    say("[2/8] tuned cascade: closed-loop resonance (linear model)")
     lin = _resonance_rows(exp, rep, quick)
     f_res = {ax: lin[ax]["f_hz"] for ax in exp.axes}
 
     first = next(iter(exp.sections))
-    say("[3/7] co-simulation of " + (f"1.5 s of section {first} (quick)" if quick
+    say("[3/8] co-simulation of " + (f"1.5 s of section {first} (quick)" if quick
                                      else "the experiment"))
     run_exp = exp.with_window(t_end=exp.t_start + 1.5) if quick else exp
     t0 = time.perf_counter()
@@ -292,11 +295,11 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
                             "wall_s": r.meta["wall_s"], "f_t_hz": f_t, "teeth": teeth,
                             "spindle_rpm": f_t / teeth * 60.0, "summary_section": base["section"]}
 
-    say("[4/7] envelope spectra: tooth passing frequency and harmonics")
+    say("[4/8] envelope spectra: tooth passing frequency and harmonics")
     main_ax = max("xy", key=lambda a: base[line_key(a, "peaks", f_t)])
     _tooth_rows(rep, base, f_t, teeth, main_ax)
 
-    say("[5/7] variants: K_v sweep and the cause of the resonance line (sweep())")
+    say("[5/8] variants: K_v sweep and the cause of the resonance line (sweep())")
     variants = _variants(exp, run_exp, steady, quick, kv_factors)
     by_name = {}
     if variants["runs"]:
@@ -314,17 +317,24 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
         by_name["baseline"] = base
     rep.not_run += variants["not_run"]
 
-    say("[6/7] the resonance line and the K_v trend (Fig. 9)")
+    say("[6/8] the resonance line and the K_v trend (Fig. 9)")
     windows = _transition_windows(exp, r, quick, analyse)
     _resonance_line_row(rep, exp, r, seg, base, by_name, windows, f_res, f_t)
     kv_table, trends = _kv_rows(rep, exp, by_name, variants["kv"], f_res, f_t)
     rep.add_table(kv_table)
 
-    say("[7/7] predictions: following error, mean force, A->B envelope, linear at k f_t")
+    say("[7/8] predictions: following error, mean force, A->B envelope, linear at k f_t")
     _following_error_row(rep, exp, r)
     _mean_force_row(rep, exp, r)
     _transition_row(rep, windows)
     _linear_row(rep, exp, r, seg, f_t)
+
+    say("[8/8] hypothesis study: what could excite the resonance line")
+    t0 = time.perf_counter()
+    noise = {(ax, 0 if k is None else k): trends[(ln, ax)]["noise"]
+             for ln, k in FIG9_LINES.items() for ax in exp.axes}
+    _hypothesis_study(rep, exp, quick, outdir if figures else None, say, workers, noise)
+    rep.timing["hypothesis study"] = time.perf_counter() - t0
 
     if figures:
         rep.figures += _figures(outdir, exp, r, base, windows, trends, f_res, f_t, main_ax,
@@ -335,6 +345,32 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
     with atomic_write(outdir / "report.json") as fh:
         fh.write(json.dumps(rep.as_dict(), indent=1, default=_num))
     return rep
+
+
+def _hypothesis_study(rep: Report, exp, quick, outdir, say, workers, noise=None) -> None:
+    """:func:`cascade_tune.hypotheses.run_study`: its table, ``report.json["hypotheses"]``,
+    the figure of the best two next to the clean model, and a citation in the resonance-line
+    rows of the verdict table."""
+    from . import hypotheses, plots
+
+    rows = hypotheses.run_study(exp, quick=quick, max_workers=workers, noise=noise,
+                                progress=lambda m: say("  " + m.strip()))
+    rep.hypotheses = hypotheses.public(rows)
+    if quick:
+        rep.not_run.append("hypothesis study: dt/2 runs and the search for the needed values "
+                           "(quick)")
+    concl = hypotheses.conclusion(rows)
+    note = (hypotheses.criteria() + " " + concl[0].upper() + concl[1:] + "."
+            + (" Quick: 1.5 s of the first section, no dt/2 runs, no search for the needed "
+               "values." if quick else ""))
+    rep.add_table(Table("What excites the 19.4 Hz line: hypothesis study", hypotheses.COLUMNS,
+                        hypotheses.table_rows(rows), note))
+    if outdir is not None:
+        fig = hypotheses.plot_best(rows)
+        rep.figures.append(str(plots.save(fig, outdir / "hypotheses_best_spectra.png")))
+    for row in rep.rows:
+        if row["quantity"].startswith(("resonance line", "Fig. 9: envelope line resonance")):
+            row["reason"] += f" Hypothesis study (its table): {concl}."
 
 
 def _n(sl: slice) -> int:

@@ -65,13 +65,18 @@ def run(args) -> int:
     warn(args, rep.warnings)
     if args.json:
         d = rep.as_dict()
-        emit_json({k: d[k] for k in ("rows", "counts", "not_run", "tables", "thresholds",
-                                     "figures", "timing")})
+        emit_json({k: d[k] for k in ("rows", "counts", "not_run", "tables", "hypotheses",
+                                     "thresholds", "figures", "timing")})
         return 0
     print(table_text(rep.rows))
     print("\n" + ", ".join(f"{v}: {n}" for v, n in rep.counts().items()))
     if rep.not_run:
         print("not run: " + "; ".join(rep.not_run))
+    if rep.hypotheses:
+        from ..hypotheses import markdown_table
+
+        print("\nWhat excites the 19.4 Hz line (hypothesis study):\n"
+              + markdown_table(rep.hypotheses))
     print(f"report (with the reasons): {args.out}/report.md  "
           f"(total {rep.timing.get('total', 0):.1f} s)")
     return 0
