@@ -87,7 +87,7 @@ API_CASES = [
     ("tune", lambda a, e: cst.tune(a, f_range=(1.0, 2.0, 3.0)), "f_range"),
     ("tune", lambda a, e: cst.tune(a, rtol=0.0), "rtol"),  # was "closed cascade unstable"
     ("tune", lambda a, e: cst.tune(a, min_phase_margin_deg=math.nan), "min_phase_margin_deg"),
-    ("tune", lambda a, e: cst.tune(a, min_gain_margin=-1.0), "min_gain_margin"),
+    ("tune", lambda a, e: cst.tune(a, min_gain_margin=-1.0), "min_gain_margin"),  # 0: no floor
     ("assess", lambda a, e: cst.assess(a, min_phase_margin_deg=1e308), "min_phase_margin_deg"),
     ("load_result", lambda a, e: cst.load_result(None), "path"),
     ("load_result", lambda a, e: cst.load_result(""), "path"),
@@ -219,7 +219,7 @@ def test_the_delay_bound_is_the_drives():
 CLI_CASES = [
     (["tune", "--min-phase-margin", "nan"], "--min-phase-margin"),   # was exit 0
     (["tune", "--min-phase-margin", "1e308"], "--min-phase-margin"),  # was exit 0
-    (["tune", "--min-gain-margin", "0"], "--min-gain-margin"),        # was exit 0
+    (["tune", "--min-gain-margin", "-1"], "--min-gain-margin"),       # was exit 0
     (["tune", "--damping", "nan"], "--damping"),                      # was exit 1
     (["tune", "--damping", "2"], "damping"),                          # was exit 1
     (["tune", "--retune", "--resonance-hz", "1e400"], "--resonance-hz"),
@@ -235,6 +235,7 @@ CLI_CASES = [
     (["simulate", "--progress", "maybe"], "--progress"),
     (["sweep", "--kp", "nan"], "--kp"),
     (["sweep", "--ti", "inf"], "--ti"),
+    (["fit", "x.csv", "--f-min", "nan"], "--f-min"),  # was "0 usable frequencies"
     (["tune", "--min-phase-margin"], "--min-phase-margin"),  # argparse: expected one argument
     (["bogus"], "COMMAND"),
 ]

@@ -54,7 +54,7 @@ _LAZY = {
     **dict.fromkeys(["cosimulate", "CosimResult"], "cosim"),
     **dict.fromkeys(["sweep", "SweepResult"], "sweep"),
     "reproduce": "reproduce",
-    **dict.fromkeys(["CascadeTuneError", "InputError", "UsageError", "OutputError",
+    **dict.fromkeys(["CascadeTuneError", "InputError", "UsageError", "ArgumentError", "OutputError",
                      "RunError"], "errors"),
     "ProgramError": "process",
 }

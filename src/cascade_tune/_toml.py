@@ -92,7 +92,7 @@ def check_value(value: Any, f: dataclasses.Field, file, key: str,
         return
     if not isinstance(value, (int, float)) or isinstance(value, bool):
         return
-    unit = f" {m['unit']}" if m.get("unit") else ""
+    unit = f" {m['unit']}" if m.get("unit") not in (None, "", "-") else ""
     if not math.isfinite(value):
         raise ParameterError(file, key, f"must be a finite number, got {value!r}")
     if m.get("gt") is not None and not value > m["gt"]:
@@ -115,7 +115,7 @@ def check_plausible(value: Any, f: dataclasses.Field, file, key: str) -> None:
     rng = plausible_range(m.get("unit", ""), m.get("kind"))
     if rng is not None and value != 0 and not rng[0] <= abs(value) <= rng[1]:
         lo, hi, u, what = rng
-        unit = f" {m['unit']}" if m.get("unit") else ""
+        unit = f" {m['unit']}" if m.get("unit") not in (None, "", "-") else ""
         raise ParameterError(file, key, f"{value!r}{unit} is not a plausible {what} "
                              f"(|value| {lo:g} .. {hi:g} {u}; cascade_tune.plausible)")
 

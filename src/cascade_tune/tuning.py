@@ -363,7 +363,7 @@ def assess(axis: Axis, gains: CascadeGains | None = None, *, f_range=(1.0, 150.0
     """
     min_phase_margin_deg = check_number("assess", "min_phase_margin_deg", min_phase_margin_deg,
                                         ge=0, lt=90, unit="deg")
-    min_gain_margin = check_number("assess", "min_gain_margin", min_gain_margin, ge=1)
+    min_gain_margin = check_number("assess", "min_gain_margin", min_gain_margin, ge=0)
     gains = axis.gains if gains is None else gains
     lin = linear_model(axis, gains) if lin is None else lin
     stab = lin.stability()
@@ -542,7 +542,7 @@ def tune(axis: Axis | Mapping[str, Axis], *, a: float = 2.0, kv: float | str = "
     rtol = _checked(check_number, "rtol", rtol, gt=0, lt=1)
     min_phase_margin_deg = _checked(check_number, "min_phase_margin_deg", min_phase_margin_deg,
                                     ge=0, lt=90, unit="deg")
-    min_gain_margin = _checked(check_number, "min_gain_margin", min_gain_margin, ge=1)
+    min_gain_margin = _checked(check_number, "min_gain_margin", min_gain_margin, ge=0)
     if not axes or not all(isinstance(v, Axis) for v in axes.values()):
         raise TuningInputError("tune needs an Axis or a non-empty mapping of Axis objects")
     for k in targets:

@@ -17,7 +17,7 @@ shipped data set (``synthetic_x_mechanics``).
 
 from __future__ import annotations
 
-from . import emit_json
+from . import emit_json, number
 
 
 def add_parser(p) -> None:
@@ -39,8 +39,8 @@ def add_parser(p) -> None:
     p.add_argument("--segments", type=int, metavar="N",
                    help="screw elements of the fitted chain (N + 2 masses; default: the "
                    "machine file's)")
-    p.add_argument("--f-min", type=float, help="lowest frequency fitted, Hz")
-    p.add_argument("--f-max", type=float, help="highest frequency fitted, Hz")
+    p.add_argument("--f-min", type=number, help="lowest frequency fitted, Hz")
+    p.add_argument("--f-max", type=number, help="highest frequency fitted, Hz")
     p.add_argument("--out", default="fit", help="output directory (default: ./fit)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
 
