@@ -159,34 +159,32 @@ def test_a_feed_so_low_the_program_never_ends_is_an_input_error(tmp_path):
 
 # =========================================================================== parameter files
 
-M_CASES = [
-    # (old, new, key named)
-    ("pole_pairs = 4", "pole_pairs = 1e308", "pole_pairs"),      # a 309-digit int
-    ("pole_pairs = 4", "pole_pairs = 1e6", "pole_pairs"),
-    ("mu = 0.005", "mu = 1e6", "mu"),
-    ("efficiency = 0.9", "efficiency = 1e-308", "efficiency"),
-    ("delay_samples = 1", "delay_samples = 1000000", "delay_samples"),  # drive.MAX_DELAY = 4
-    ("[defaults.table]", "[[defaults.table]]", "defaults.table"),  # was dropped: mu = 0
-    ('description = "Doosan', 'description = nan\nxdescription = "', "description"),
+FILE_CASES = [
+    # (loader, old, new, key named)
+    ("machine", "pole_pairs = 4", "pole_pairs = 1e308", "pole_pairs"),  # a 309-digit int
+    ("machine", "pole_pairs = 4", "pole_pairs = 1e6", "pole_pairs"),
+    ("machine", "mu = 0.005", "mu = 1e6", "mu"),
+    ("machine", "efficiency = 0.9", "efficiency = 1e-308", "efficiency"),
+    ("machine", "delay_samples = 1", "delay_samples = 1000000", "delay_samples"),  # MAX_DELAY 4
+    ("machine", "[defaults.table]", "[[defaults.table]]", "defaults.table"),  # was dropped: mu 0
+    ("machine", 'description = "Doosan', 'description = nan\nxdescription = "', "description"),
+    ("experiment", "teeth = 5", "teeth = 1e6", "teeth"),
+    ("experiment", "kappa_deg = 90.0", "kappa_deg = 1e-308", "kappa_deg"),
+    ("experiment", "angle_deg = -45.0", "angle_deg = 1e308", "angle_deg"),
+    ("experiment", "center_mm = [4.490128, -63.887098]", "center_mm = []", "center_mm"),  # (0, 0)
 ]
 
 
-@pytest.mark.parametrize("old, new, key", M_CASES, ids=[c[1][:24] for c in M_CASES])
-def test_machine_file_values(tmp_path, old, new, key):
-    assert old in MACHINE_TEXT
-    p = tmp_path / "m.toml"
-    p.write_text(MACHINE_TEXT.replace(old, new, 1))
+@pytest.mark.parametrize("loader, old, new, key", FILE_CASES,
+                         ids=[f"{c[0]}-{c[2][:24]}" for c in FILE_CASES])
+def test_file_values(tmp_path, loader, old, new, key):
+    text = MACHINE_TEXT if loader == "machine" else EXP_TEXT
+    assert old in text
+    p = tmp_path / "f.toml"
+    p.write_text(text.replace(old, new, 1))
     with pytest.raises(cst.ParameterError) as e:
-        cst.load_machine(p)
+        (cst.load_machine if loader == "machine" else cst.load_experiment)(p)
     assert e.value.file == str(p) and key in e.value.key, str(e.value)
-
-
-E_CASES = [
-    ("teeth = 5", "teeth = 1e6", "teeth"),
-    ("kappa_deg = 90.0", "kappa_deg = 1e-308", "kappa_deg"),
-    ("angle_deg = -45.0", "angle_deg = 1e308", "angle_deg"),
-    ("center_mm = [4.490128, -63.887098]", "center_mm = []", "center_mm"),  # was (0, 0)
-]
 
 
 def test_defaults_that_are_not_a_table():
@@ -194,16 +192,6 @@ def test_defaults_that_are_not_a_table():
 
     with pytest.raises(cst.ParameterError, match="defaults: must be a table"):
         machine_from_dict({"name": "m", "defaults": 1, "axes": {"x": {}}}, "m.toml")
-
-
-@pytest.mark.parametrize("old, new, key", E_CASES, ids=[c[1][:24] for c in E_CASES])
-def test_experiment_file_values(tmp_path, old, new, key):
-    assert old in EXP_TEXT
-    p = tmp_path / "e.toml"
-    p.write_text(EXP_TEXT.replace(old, new, 1))
-    with pytest.raises(cst.ParameterError) as e:
-        cst.load_experiment(p)
-    assert key in e.value.key, str(e.value)
 
 
 def test_the_delay_bound_is_the_drives():

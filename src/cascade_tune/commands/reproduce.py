@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 import textwrap
 
-from . import emit_json, warn
+from . import count, emit_json, warn
 
 #: Column widths of the console table (characters); longer cells wrap.
 _WIDTHS = {"quantity": 34, "paper": 14, "ours": 30, "deviation": 18, "verdict": 14}
@@ -19,23 +19,11 @@ def add_parser(p) -> None:
                    help="smoke run: 1.5 s of section A, three K_v values, no extra variants")
     p.add_argument("--experiment", default="paper_2022",
                    help="experiment TOML (default: the shipped paper_2022)")
-    p.add_argument("--workers", type=_positive_int, default=None,
+    p.add_argument("--workers", type=count, default=None,
                    help="worker processes of the co-simulation variants (default: one per "
                         "CPU; 1 runs them in this process)")
     p.add_argument("--json", action="store_true",
                    help="print the report (rows, counts, not run, tables) as JSON")
-
-
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--workers must be an integer, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"--workers must be >= 1, got {n}")
-    return n
 
 
 def table_text(rows: list[dict]) -> str:
