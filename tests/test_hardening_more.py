@@ -129,6 +129,14 @@ def test_python_arguments_are_named(axis, exp, function, call, argument):
     assert isinstance(e.value, ValueError) and isinstance(e.value, TypeError)
 
 
+def test_a_margin_floor_the_gains_miss_is_a_warning(capsys):
+    # was: exit 0 and "stable: True" only, the floor's verdict only in the JSON's reasons
+    assert main(["tune", "--axis", "x", "--min-gain-margin", "4"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: axis x: current loop gain margin" in err and "< 4" in err
+    assert main(["tune", "--axis", "x", "--min-gain-margin", "4", "--strict"]) == 1
+
+
 def test_a_bad_tuning_request_is_still_a_tuning_error(axis):
     from cascade_tune.tuning import TuningError
 

@@ -27,7 +27,7 @@ reasons, when a loop is unstable or a margin is below the floor (default PM 20 d
 
 from __future__ import annotations
 
-from . import emit_json, number, select_axes
+from . import emit_json, number, select_axes, warn
 
 
 def add_parser(p) -> None:
@@ -113,6 +113,9 @@ def run(args) -> int:
         if opt is None:
             raise
         raise UsageError(opt, e.reason) from None
+    # a stable gain set below a requested margin floor: say so (--strict: exit status 1)
+    warn(args, [f"axis {n}: {r}" for n, a in rep["axes"].items() if a["stable"]
+                for r in a["reasons"]])
     if args.json:
         emit_json(rep)
         return 0 if rep["stable"] else 1
