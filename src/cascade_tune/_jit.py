@@ -21,8 +21,8 @@ from numba import njit
 __all__ = ["njit", "cache_dir", "KERNEL_SOURCES"]
 
 #: Files whose compiled functions call each other (relative to the package).
-KERNEL_SOURCES = ("motor.py", "plant.py", "drive.py", "cosim.py", "process/_kernel.py",
-                  "process/forces.py")
+KERNEL_SOURCES = ("motor.py", "plant.py", "filters.py", "drive.py", "cosim.py",
+                  "process/_kernel.py", "process/forces.py")
 
 
 def cache_dir() -> Path:

@@ -5,7 +5,8 @@ The axis is stepped at a fixed ``dt`` (default 0.1 ms, as the paper). Per step `
 1. **Position P** (every ``T_position``): ``e_x = x* - x_meas``, ``x_meas = r theta_motor``
    (semi-closed loop) or ``r theta_table``; ``omega* = (K_v e_x + k_ffv v*) / r``.
 2. **Speed PI** (every ``T_speed``): ``e_w = omega* - omega_f`` with the motor speed through an
-   optional first-order filter; ``M* = K_p (e_w + I_w / T_i)``, clamped to
+   optional first-order filter; ``M* = K_p (e_w + I_w / T_i)``, through the current-setpoint
+   filter (``axis.filters``, Tustin biquads, :mod:`cascade_tune.filters`), clamped to
    ``+-k_T i_max`` (torque/current limit), anti-windup by conditional integration
    (Åström & Hägglund, *Advanced PID Control*, 2006, Sect. 3.5); ``i_q* = M*/k_T``, ``i_d* = 0``.
 3. **Current PI** (every ``T_current``) in dq with decoupling feed-forward
@@ -37,7 +38,8 @@ import numpy as np
 import scipy.linalg
 
 from ._jit import njit
-from .params import Axis, CascadeGains
+from .filters import COEF_PER_SECTION, biquad_chain, discrete_coefficients, steady_state
+from .params import MAX_FILTER_SECTIONS, Axis, CascadeGains
 from .plant import (
     PK_M_PF,
     AxisPlant,
@@ -69,14 +71,16 @@ __all__ = [
 # ---- controller parameter vector (module-level ints: numba constants) ----
 (CP_kv, CP_kp, CP_ti, CP_kpi, CP_tii, CP_r, CP_kT, CP_Mmax, CP_imax, CP_umax, CP_kffv, CP_Tc,
  CP_Ts, CP_Tp, CP_alpha, CP_nc, CP_ns, CP_np, CP_delay, CP_fbtab, CP_p, CP_Ld, CP_Lq, CP_psi,
- CP_dt, CP_wmax, CP_speed_mode) = range(27)
-CP_SIZE = 27
+ CP_dt, CP_wmax, CP_speed_mode, CP_nfilt) = range(28)
+CP_FILT = 28  # current-setpoint filter: COEF_PER_SECTION coefficients per section
+CP_SIZE = CP_FILT + COEF_PER_SECTION * MAX_FILTER_SECTIONS
 # ---- controller state vector ----
 (CS_Iw, CS_Id, CS_Iq, CS_wref, CS_Mref, CS_iqref, CS_wf, CS_ud, CS_uq, CS_ua, CS_ub, CS_ex,
  CS_sat) = range(13)
 CS_BUF = 13  # delay line: 2 * MAX_DELAY slots (alpha, beta), oldest first
 MAX_DELAY = 4
-CS_SIZE = CS_BUF + 2 * MAX_DELAY
+CS_FILT = CS_BUF + 2 * MAX_DELAY  # current-setpoint filter: 2 states per section
+CS_SIZE = CS_FILT + 2 * MAX_FILTER_SECTIONS
 
 #: Recorded per-step signals after the N positions and N speeds (see :func:`signal_names`).
 DRIVE_SIGNALS = ("i_d", "i_q", "u_d", "u_q", "M_M", "a_table", "e_x", "omega_ref", "M_ref",
@@ -123,6 +127,8 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
         cs[CS_wf] = wf
         ew = cs[CS_wref] - wf
         M = cp[CP_kp] * (ew + cs[CS_Iw] / cp[CP_ti])
+        if cp[CP_nfilt] > 0.5:  # current-setpoint filter, before the torque limit
+            M = biquad_chain(M, cp, CP_FILT, cs, CS_FILT, int(cp[CP_nfilt]))
         sat = 0.0
         if M > cp[CP_Mmax]:
             M = cp[CP_Mmax]
@@ -415,6 +421,9 @@ def controller_vector(axis: Axis, gains: CascadeGains, dt: float) -> np.ndarray:
     # runaway bound: 3x the speed at which the back-EMF alone reaches the voltage limit
     cp[CP_wmax] = 3.0 * lim.u_max / (m.pole_pairs * m.psi_pm)
     cp[CP_speed_mode] = 0.0
+    coef = discrete_coefficients(axis.filters, c.T_speed)
+    cp[CP_nfilt] = len(coef)
+    cp[CP_FILT:CP_FILT + coef.size] = coef.ravel()
     return cp
 
 
@@ -481,6 +490,9 @@ def initial_state(dm: DriveModel, x_ref0: float, v0: float, F_L0: float, steady:
     m = dm.axis.motor
     cs[CS_ex], cs[CS_wref], cs[CS_wf] = ex, w, w
     cs[CS_Mref] = op.torque
+    nf = int(cp[CP_nfilt])
+    coef = cp[CP_FILT:CP_FILT + COEF_PER_SECTION * nf].reshape(nf, COEF_PER_SECTION)
+    cs[CS_FILT:CS_FILT + 2 * nf] = steady_state(coef, op.torque).ravel()
     cs[CS_Iw] = op.torque * cp[CP_ti] / cp[CP_kp]
     i_q = op.torque / cp[CP_kT]
     cs[CS_iqref] = i_q

@@ -9,7 +9,8 @@ discrete drive (:mod:`cascade_tune.drive`, DESIGN 1)::
                    x_meas = r theta_motor ("motor") or r theta_table ("table")
     speed PI       M* = K_p (e_w + 1/T_i int e_w),   e_w = omega* - omega_meas,
                    omega_meas = omega_motor / (1 + T_f s)            (T_f = T_speed_filter, 0: none)
-    torque/current i_q* = M* / k_T,  i_d* = 0
+    setpoint filt. M_f = F(s) M*   (cascaded second-order sections, cascade_tune.filters)
+    torque/current i_q* = M_f / k_T,  i_d* = 0
     current PI     u* = K_p,i (e_i + 1/T_i,i int e_i) + u_ff        (d and q)
     decoupling     u_d,ff = -omega_e L_q i_q,   u_q,ff = omega_e (L_d i_d + psi_pm)
     inverter       u = u*(t - T_u)                                  (computation delay + ZOH)
@@ -59,6 +60,9 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from .filters import frequency_response as filter_response
+from .filters import section_arrays
+from .filters import state_space as filter_state_space
 from .params import Axis, CascadeGains, ControllerConfig
 from .plant import (
     PK,
@@ -81,6 +85,7 @@ __all__ = [
     "delay_ss",
     "pi_ss",
     "lag_ss",
+    "setpoint_filter_ss",
     "ss_frequency_response",
     "lft_delays",
     "Margins",
@@ -164,6 +169,17 @@ def pi_ss(kp: float, ti: float, inp: str, out: str, name: str) -> ct.StateSpace:
     """PI controller ``kp (1 + 1/(ti s))`` (parallel form of the drive), state ``z = int e``."""
     return ct.ss([[0.0]], [[1.0]], [[kp / ti]], [[kp]], inputs=[inp], outputs=[out],
                  states=["z"], name=name)
+
+
+def setpoint_filter_ss(filters, inp: str, out: str, name: str) -> ct.StateSpace:
+    """The current-setpoint filter (:func:`cascade_tune.filters.state_space`), named; no
+    sections: a unit gain."""
+    arrays = section_arrays(filters)
+    if not len(arrays[0]):
+        return _static([[1.0]], [inp], [out], name)
+    A, B, C, D = (M[0] for M in filter_state_space(*(a[None] for a in arrays)))
+    return ct.ss(A, B, C, D, inputs=[inp], outputs=[out],
+                 states=[f"f{i}" for i in range(A.shape[0])], name=name)
 
 
 def lag_ss(T: float, inp: str, out: str, name: str) -> ct.StateSpace:
@@ -517,7 +533,8 @@ def linear_model(axis: Axis, gains: CascadeGains | None = None, *, rigid: bool =
         "sum_uq": ct.summing_junction(["u_q_pi", "u_q_ff"], "u_q_star", name="sum_uq"),
         "dl_ud": delay_ss(dl.voltage, n, "u_d_star", "u_d", "dl_ud"),
         "dl_uq": delay_ss(dl.voltage, n, "u_q_star", "u_q", "dl_uq"),
-        "kT": _static([[1.0 / axis.motor.k_T]], ["M_ref"], ["i_q_ref"], "kT"),
+        "isf": setpoint_filter_ss(axis.filters, "M_ref", "M_filt", "isf"),
+        "kT": _static([[1.0 / axis.motor.k_T]], ["M_filt"], ["i_q_ref"], "kT"),
         "dl_M": delay_ss(dl.torque, n, "M_star", "M_ref", "dl_M"),
         "filt": lag_ss(cfg.T_speed_filter, "omega_m", "omega_meas", "filt"),
         "sum_w": ct.summing_junction(["omega_ref", "-omega_meas"], "e_w", name="sum_w"),
@@ -534,7 +551,7 @@ def linear_model(axis: Axis, gains: CascadeGains | None = None, *, rigid: bool =
         "dl_w": ("omega_star", "omega_ref", dl.speed_ref),
     }
     cur = ("sum_id", "pi_id", "pi_iq", "sum_ud", "sum_uq", "dl_ud", "dl_uq")
-    inner = ("plant", "ff", "sum_iq", "kT", "dl_M", "filt", "pi_w") + cur
+    inner = ("plant", "ff", "sum_iq", "isf", "kT", "dl_M", "filt", "pi_w") + cur
     specs = {
         "current_open": _Spec(("rl", "ff_rl") + cur, ("e_i_q",), ("i_q",), ("i_d_ref",)),
         "current_closed": _Spec(("rl", "ff_rl", "sum_iq") + cur, ("i_d_ref", "i_q_ref"),
@@ -882,22 +899,31 @@ def step_metrics(sys, T=None) -> dict[str, float]:
 
 
 class CascadeEvaluator:
-    """Vectorised loop algebra of the speed and position loops for many ``(K_v, K_p, T_i)``.
+    """Vectorised loop algebra of the speed and position loops for many ``(K_v, K_p, T_i)``
+    and current-setpoint filters.
 
     The inner part - plant, current loop with decoupling and voltage delay, speed filter -
     is built once with :func:`linear_model`'s blocks; its frequency response (exact delays)
     ``H`` from ``M_ref, F_L`` to ``omega_meas, x_meas, x_t, a_t, omega_m`` is computed once on
-    the grid. The outer loops are then scalar algebra in numpy, broadcast over candidates::
+    the grid. The outer loops and the current-setpoint filter ``F(s)``
+    (:func:`cascade_tune.filters.frequency_response`) are then scalar algebra in numpy,
+    broadcast over candidates::
 
         C_w = K_p (1 + 1/(T_i s)),  D_M = exp(-s T_M),  D_w = exp(-s T_w)
-        L_w = D_M C_w H_wM                                   (speed open loop)
-        L_x = D_w (K_v/r) D_M C_w H_xM / (1 + L_w)            (position open loop)
-        M_ref = -(D_M C_w (omega_meas + D_w K_v/r x_meas))    (x_ref = 0)
+        L_w = D_M F C_w H_wM                                 (speed open loop)
+        L_x = D_w (K_v/r) D_M F C_w H_xM / (1 + L_w)         (position open loop)
+        M_ref = -(D_M F C_w (omega_meas + D_w K_v/r x_meas))  (x_ref = 0)
         x_t / F_L = H_tF + H_tM M_ref/F_L                     (compliance)
 
     Closed-loop poles: the Padé state space of the inner part with the outer controllers
-    closed by batched matrix algebra, eigenvalues by one batched :func:`numpy.linalg.eigvals`.
-    Tested against :func:`linear_model` (same responses, same poles).
+    (PI, filter, K_v) closed by batched matrix algebra, eigenvalues by one batched
+    :func:`numpy.linalg.eigvals`. Tested against :func:`linear_model` (same responses, same
+    poles).
+
+    Filters of candidates (``filt`` arguments) are the tuple ``(f_num, zeta_num, f_den,
+    zeta_den)`` of :func:`cascade_tune.filters.section_arrays`, arrays ``(n_sections,)`` or
+    ``(n_candidates, n_sections)`` (Hz, ``f_num = inf``: low-pass); ``None`` uses the axis'
+    own ``axis.filters``.
 
     Parameters
     ----------
@@ -916,13 +942,15 @@ class CascadeEvaluator:
         self.axis = axis
         self.r = axis.r
         self.omega = default_omega() if omega is None else np.asarray(omega, float)
+        self.filters = section_arrays(axis.filters)
         lin = linear_model(axis, current, rigid=rigid, pade_order=pade_order,
                            operating_point=operating_point)
         self.lin = lin
         self.delays = lin.delays
-        blocks = lin._blocks
-        inner = ("plant", "ff", "sum_iq", "kT", "filt", "enc", "sum_id", "pi_id", "pi_iq",
-                 "sum_ud", "sum_uq")
+        # the filter is applied per candidate: the inner part has a unit gain in its place
+        blocks = dict(lin._blocks, isf=setpoint_filter_ss(None, "M_ref", "M_filt", "isf"))
+        inner = ("plant", "ff", "sum_iq", "isf", "kT", "filt", "enc", "sum_id", "pi_id",
+                 "pi_iq", "sum_ud", "sum_uq")
         outs = ["omega_meas", "x_meas", "x_t", "a_t", "omega_m"]
         self._outs = outs
         T = lin.delays.voltage
@@ -946,7 +974,7 @@ class CascadeEvaluator:
 
     def inner_response(self, omega) -> np.ndarray:
         """``H(j omega)``, ``(n, 5, 2)``: outputs ``omega_meas x_meas x_t a_t omega_m``,
-        inputs ``M_ref F_L`` (exact voltage delay)."""
+        inputs ``M_ref F_L`` (exact voltage delay, without the current-setpoint filter)."""
         omega = np.asarray(omega, float)
         H = ss_frequency_response(*self._aug, omega)
         return lft_delays(H, 5, 2, self._aug_T, omega)
@@ -957,15 +985,20 @@ class CascadeEvaluator:
                                          np.asarray(ti, float))
         return kv[..., None], kp[..., None], ti[..., None]
 
+    def _filt(self, filt):
+        return self.filters if filt is None else tuple(np.asarray(a, float) for a in filt)
+
     RESPONSES = ("speed_open", "speed_closed", "position_open", "position_closed",
                  "compliance", "compliance_acc")
 
-    def responses(self, kv, kp, ti, omega=None, which=None) -> dict[str, np.ndarray]:
+    def responses(self, kv, kp, ti, omega=None, which=None,
+                  filt=None) -> dict[str, np.ndarray]:
         """Frequency responses for gains broadcast against each other, shape ``(..., n_omega)``.
 
         Keys (``which``: a subset, default all): ``speed_open``, ``speed_closed``
         (omega_ref -> omega_m), ``position_open``, ``position_closed`` (x_ref -> x_t),
-        ``compliance`` (F_L -> x_t), ``compliance_acc`` (F_L -> a_t).
+        ``compliance`` (F_L -> x_t), ``compliance_acc`` (F_L -> a_t). ``filt``: the
+        current-setpoint filters (class docstring).
         """
         which = self.RESPONSES if which is None else tuple(which)
         if omega is None:
@@ -977,7 +1010,7 @@ class CascadeEvaluator:
         s = 1j * w
         DM = np.exp(-s * self.delays.torque)
         Dw = np.exp(-s * self.delays.speed_ref)
-        a = DM * (kp + (kp / ti) / s)  # D_M C_w
+        a = DM * (kp + (kp / ti) / s) * filter_response(*self._filt(filt), w)  # D_M F C_w
         Lw = a * H[:, 0, 0]
         out = {}
         if "speed_open" in which:
@@ -1000,31 +1033,50 @@ class CascadeEvaluator:
                     out["compliance_acc"] = H[:, 3, 1] + H[:, 3, 0] * M_F
         return out
 
-    def poles(self, kv, kp, ti) -> np.ndarray:
-        """Closed-cascade poles for each candidate, ``(..., n_states)`` (Padé delays)."""
+    def poles(self, kv, kp, ti, filt=None) -> np.ndarray:
+        """Closed-cascade poles for each candidate, ``(..., n_states)`` (Padé delays).
+
+        The controller from ``y = [e_w, x_meas]`` to ``u = [M_star, omega_star]`` - PI
+        (state ``z``), filter (states ``x_f``), ``-K_v/r`` - as a batched state space
+        ``(A_k, B_k, C_k, D_k)`` closed around the open outer structure ``(A, B, C, D)``:
+        ``y = V (C x + D C_k x_k)``, ``V = (I - D D_k)^-1``.
+        """
         A, B, C, D = self._open
         kv, kp, ti = (g[..., 0] for g in self._gains(kv, kp, ti))
         shape = kv.shape
         kv, kp, ti = kv.ravel(), kp.ravel(), ti.ravel()
         m = len(kv)
         n = A.shape[0]
-        # u = K y + Kz z, y = C x + D u   (u = [M_star, omega_star], y = [e_w, x_meas])
-        K = np.zeros((m, 2, 2))
-        K[:, 0, 0] = kp
-        K[:, 1, 1] = -kv / self.r
-        Kz = np.zeros((m, 2, 1))
-        Kz[:, 0, 0] = kp / ti
-        W = np.linalg.inv(np.eye(2) - K @ D)
-        WK = W @ K
-        Acl = np.zeros((m, n + 1, n + 1))
-        Acl[:, :n, :n] = A + B @ WK @ C
-        Acl[:, :n, n:] = B @ W @ Kz
-        Acl[:, n:, :n] = C[:1] + D[:1] @ WK @ C
-        Acl[:, n:, n:] = D[:1] @ W @ Kz
-        return np.linalg.eigvals(Acl).reshape(shape + (n + 1,))
+        fa = [np.broadcast_to(np.atleast_2d(a), (m, np.shape(a)[-1])) if np.size(a)
+              else np.zeros((m, 0)) for a in self._filt(filt)]
+        Af, Bf, Cf, Df = filter_state_space(*fa)
+        nf = Af.shape[1]
+        nk = 1 + nf
+        Ak = np.zeros((m, nk, nk))
+        Ak[:, 1:, :1] = Bf * (kp / ti)[:, None, None]
+        Ak[:, 1:, 1:] = Af
+        Bk = np.zeros((m, nk, 2))
+        Bk[:, 0, 0] = 1.0
+        Bk[:, 1:, :1] = Bf * kp[:, None, None]
+        Ck = np.zeros((m, 2, nk))
+        Ck[:, 0, 0] = Df[:, 0, 0] * kp / ti
+        Ck[:, :1, 1:] = Cf
+        Dk = np.zeros((m, 2, 2))
+        Dk[:, 0, 0] = Df[:, 0, 0] * kp
+        Dk[:, 1, 1] = -kv / self.r
+        V = np.linalg.inv(np.eye(2) - D @ Dk)
+        VC = V @ C
+        VDCk = V @ D @ Ck
+        Acl = np.zeros((m, n + nk, n + nk))
+        Acl[:, :n, :n] = A + B @ Dk @ VC
+        Acl[:, :n, n:] = B @ (Ck + Dk @ VDCk)
+        Acl[:, n:, :n] = Bk @ VC
+        Acl[:, n:, n:] = Ak + Bk @ VDCk
+        return np.linalg.eigvals(Acl).reshape(shape + (n + nk,))
 
     def analyse(self, kv, kp, ti, freqs_hz=(19.4, 66.3, 132.7),
-                peak_range_hz=(1.0, 150.0), block: int = 64) -> dict[str, np.ndarray]:
+                peak_range_hz=(1.0, 150.0), block: int = 64,
+                filt=None) -> dict[str, np.ndarray]:
         """Stability, margins, compliance at ``freqs_hz`` and its peak, for many candidates.
 
         Returns a dict of arrays (leading shape of the broadcast gains): ``stable``,
@@ -1037,14 +1089,21 @@ class CascadeEvaluator:
         kv, kp, ti = (g[..., 0] for g in self._gains(kv, kp, ti))
         shape = kv.shape
         kv, kp, ti = kv.ravel(), kp.ravel(), ti.ravel()
+        filt = self._filt(filt)
+
+        def fblock(i):
+            return tuple(a[i:i + block] if a.ndim == 2 else a for a in filt)
+
         parts = [self._analyse(kv[i:i + block], kp[i:i + block], ti[i:i + block], freqs_hz,
-                               peak_range_hz) for i in range(0, max(len(kv), 1), block)]
+                               peak_range_hz, fblock(i))
+                 for i in range(0, max(len(kv), 1), block)]
         return {k: np.concatenate([q[k] for q in parts]).reshape(shape + parts[0][k].shape[1:])
                 for k in parts[0]}
 
-    def _analyse(self, kv, kp, ti, freqs_hz, peak_range_hz) -> dict[str, np.ndarray]:
-        R = self.responses(kv, kp, ti, which=("speed_open", "position_open", "compliance"))
-        p = self.poles(kv, kp, ti)
+    def _analyse(self, kv, kp, ti, freqs_hz, peak_range_hz, filt) -> dict[str, np.ndarray]:
+        R = self.responses(kv, kp, ti, which=("speed_open", "position_open", "compliance"),
+                           filt=filt)
+        p = self.poles(kv, kp, ti, filt)
         out: dict[str, np.ndarray] = {}
         out["max_real_pole"] = p.real.max(axis=-1)
         out["stable"] = out["max_real_pole"] < 0
@@ -1053,7 +1112,8 @@ class CascadeEvaluator:
             for k, v in (m.as_dict() if isinstance(m, Margins) else m).items():
                 out[f"{loop}_{k}"] = np.asarray(v)
         w_at = 2 * np.pi * np.asarray(freqs_hz, float)
-        R_at = self.responses(kv, kp, ti, omega=w_at, which=("compliance",))["compliance"]
+        R_at = self.responses(kv, kp, ti, omega=w_at, which=("compliance",),
+                              filt=filt)["compliance"]
         out["compliance_at"] = np.abs(R_at)
         C = np.abs(R["compliance"])
         sel = (self.omega >= 2 * np.pi * peak_range_hz[0]) & \

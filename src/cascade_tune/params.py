@@ -47,6 +47,9 @@ __all__ = [
     "Limits",
     "CascadeGains",
     "ControllerConfig",
+    "FilterSection",
+    "CurrentSetpointFilters",
+    "MAX_FILTER_SECTIONS",
     "Axis",
     "Machine",
     "load_machine",
@@ -206,6 +209,55 @@ class ControllerConfig(_Validated):
     )
 
 
+#: Largest number of cascaded second-order sections of the current-setpoint filter.
+MAX_FILTER_SECTIONS = 4
+
+
+@dataclass(frozen=True)
+class FilterSection(_Validated):
+    """One second-order section of the current-setpoint filter (unit gain at DC).
+
+    ``H(s) = (s^2/w_n^2 + 2 zeta_num s/w_n + 1) / (s^2/w_d^2 + 2 zeta_den s/w_d + 1)`` with
+    ``w = 2 pi f`` (the general second-order filter of servo drives, e.g. Ellis, *Control
+    System Design Guide*, 4th ed., ch. 9): without ``f_num`` a **low-pass**
+    ``1 / (s^2/w_d^2 + 2 zeta_den s/w_d + 1)``; with ``f_num = f_den`` and
+    ``zeta_num < zeta_den`` a **notch** (band-stop) of depth ``zeta_num/zeta_den`` at
+    ``f_den``. The math is in :mod:`cascade_tune.filters`.
+    """
+
+    f_den: float = field(unit="Hz", gt=0, doc="denominator (pole) natural frequency")
+    zeta_den: float = field(unit="-", gt=0, doc="denominator damping ratio")
+    f_num: float | None = field(unit="Hz", gt=0, default=None,
+                                doc="numerator (zero) natural frequency (none: low-pass)")
+    zeta_num: float = field(unit="-", ge=0, default=0.0,
+                            doc="numerator damping ratio (0: infinitely deep notch)")
+
+    @property
+    def kind(self) -> str:
+        """``"lowpass"`` or ``"bandstop"``."""
+        return "lowpass" if self.f_num is None else "bandstop"
+
+
+@dataclass(frozen=True)
+class CurrentSetpointFilters:
+    """Cascaded second-order sections between the speed controller and the current loop.
+
+    TOML ``[axes.<name>.filters]`` with ``sections = [{f_den = 800.0, zeta_den = 0.7}, ...]``
+    (at most :data:`MAX_FILTER_SECTIONS`). Empty: no filter.
+    """
+
+    sections: tuple[FilterSection, ...] = field(default=(), doc="second-order sections")
+
+    def __post_init__(self):
+        if len(self.sections) > MAX_FILTER_SECTIONS:
+            raise ParameterError(None, "sections", f"at most {MAX_FILTER_SECTIONS} sections, "
+                                 f"got {len(self.sections)}")
+        for i, sec in enumerate(self.sections):
+            if not isinstance(sec, FilterSection):
+                raise ParameterError(None, f"sections[{i}]",
+                                     f"must be a FilterSection, got {type(sec).__name__}")
+
+
 @dataclass(frozen=True)
 class Axis:
     """One feed axis: PMSM, coupling, ball screw, table, converter limits and cascade."""
@@ -220,6 +272,19 @@ class Axis:
     control: ControllerConfig = field(
         default_factory=ControllerConfig, doc="controller sampling and structure"
     )
+    filters: CurrentSetpointFilters = field(
+        default_factory=CurrentSetpointFilters, doc="current-setpoint filter of the speed loop"
+    )
+
+    def __post_init__(self):
+        nyquist = 0.5 / self.control.T_speed
+        for i, sec in enumerate(self.filters.sections):
+            for key in ("f_den", "f_num"):
+                f = getattr(sec, key)
+                if f is not None and not f < nyquist:
+                    raise ParameterError(None, f"filters.sections[{i}].{key}",
+                                         f"must be below the Nyquist frequency of the speed "
+                                         f"loop 1/(2 T_speed) = {nyquist:g} Hz, got {f!r}")
 
     @property
     def r(self) -> float:
