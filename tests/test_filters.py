@@ -8,7 +8,7 @@ import pytest
 import cascade_tune as cst
 from cascade_tune import ParameterError, filters
 from cascade_tune.compare import nonlinear_frf
-from cascade_tune.drive import CP_FILT, CP_nfilt, CS_FILT, CS_SIZE, controller_vector
+from cascade_tune.drive import CP_FILT, CS_FILT, CS_SIZE, CP_nfilt, controller_vector
 from cascade_tune.linear import CascadeEvaluator, linear_model
 from cascade_tune.params import CurrentSetpointFilters, FilterSection
 
@@ -117,7 +117,8 @@ def test_linear_vs_nonlinear_speed_loop_with_filters(axis):
     """Stepped-sine FRF of the discrete drive with filters vs the linear model, to 500 Hz.
 
     Frequencies with an integer number of samples per period (the stepped sine measures
-    exactly there). Magnitude within 1 dB to 500 Hz, phase within 5 deg to 200 Hz (as without filters); above,
+    exactly there). Magnitude within 1 dB to 500 Hz, phase within 5 deg to 200 Hz (as without
+    filters); above,
     the linear model's torque-set-point delay ``T_M = T_speed/2`` (a hold that no continuous
     signal sees when the speed and current loops run at the same instants) lags by
     ``omega T_speed/2`` (9 deg at 500 Hz): with that term taken out the phase agrees within
