@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["ParameterError", "field", "build", "check_keys", "read_toml", "data_path",
-           "resolve_data_file"]
+           "resolve_data_file", "dumps", "write_atomic"]
 
 
 class ParameterError(ValueError):
@@ -229,3 +229,64 @@ def resolve_data_file(path: str | Path, kind: str, suffix: str = ".toml") -> Pat
     if shipped.exists():
         return shipped
     raise ParameterError(p, "", f"file not found (and no shipped data/{kind}/{p.name})")
+
+
+def _toml_scalar(v: Any, key: str) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ValueError(f"{key}: TOML has no finite representation of {v!r} here")
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, Mapping):
+        return "{" + ", ".join(f"{k} = {_toml_scalar(x, f'{key}.{k}')}" for k, x in v.items()
+                               if x is not None) + "}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_scalar(x, f"{key}[{i}]") for i, x in enumerate(v)) + "]"
+    raise TypeError(f"{key}: cannot write {type(v).__name__} to TOML")
+
+
+def dumps(data: Mapping[str, Any], header: str = "") -> str:
+    """TOML text of nested mappings (the subset :func:`read_toml` needs back).
+
+    Scalars and arrays of a table first, then its sub-tables as ``[a.b]`` sections; arrays
+    of mappings as inline tables; ``None`` values are omitted (a missing optional key).
+    ``header`` lines are written as ``#`` comments at the top.
+    """
+    lines = [f"# {h}" if h else "#" for h in header.splitlines()]
+
+    def table(d: Mapping, path: str) -> None:
+        scalars = {k: v for k, v in d.items() if not isinstance(v, Mapping) and v is not None}
+        subs = {k: v for k, v in d.items() if isinstance(v, Mapping)}
+        if path and (scalars or not subs):
+            lines.append(f"\n[{path}]")
+        for k, v in scalars.items():
+            lines.append(f"{k} = {_toml_scalar(v, f'{path}.{k}' if path else k)}")
+        for k, v in subs.items():
+            table(v, f"{path}.{k}" if path else k)
+
+    table(data, "")
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def write_atomic(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (a temporary file in the same directory, then
+    ``os.replace``): a reader never sees a half-written file."""
+    import os
+    import tempfile
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

@@ -120,6 +120,13 @@ class Experiment:
             axes[name] = ax.replace(gains=g)
         return dataclasses.replace(self, axes=axes)
 
+    def with_filters(self, filters: dict) -> Experiment:
+        """A copy with other current-setpoint filters, ``{"x": CurrentSetpointFilters, ...}``."""
+        axes = dict(self.axes)
+        for name, f in filters.items():
+            axes[name] = axes[name].replace(filters=f)
+        return dataclasses.replace(self, axes=axes)
+
     def with_dt(self, dt: float) -> Experiment:
         """A copy at another fixed step (set-points resampled; e.g. to tell a spectral line
         of the physics from an alias of the point-sampled tooth force, DESIGN 6)."""

@@ -54,6 +54,7 @@ __all__ = [
     "Machine",
     "load_machine",
     "machine_from_dict",
+    "machine_to_dict",
     "G_GRAVITY",
 ]
 
@@ -386,6 +387,30 @@ def machine_from_dict(data: Mapping[str, Any], file: str | Path | None = None) -
                 raise ParameterError(file, "defaults." + ".".join(parts), e.reason) from None
             raise
     return Machine(name=name, axes=axes, source=str(file) if file else "<python>")
+
+
+def machine_to_dict(machine: Machine) -> dict[str, Any]:
+    """The inverse of :func:`machine_from_dict`: every axis written out in full (no
+    ``[defaults]``), derived properties omitted, so that
+    ``machine_from_dict(machine_to_dict(m))`` equals ``m``."""
+
+    def fields_of(obj) -> dict:
+        out = {}
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if dataclasses.is_dataclass(v):
+                v = fields_of(v)
+            elif isinstance(v, tuple) and v and dataclasses.is_dataclass(v[0]):
+                v = [fields_of(x) for x in v]
+            out[f.name] = v
+        return out
+
+    axes = {}
+    for name, ax in machine.axes.items():
+        d = fields_of(ax)
+        d.pop("name")
+        axes[name] = d
+    return {"name": machine.name, "axes": axes}
 
 
 def load_machine(path: str | Path = "dnm500") -> Machine:

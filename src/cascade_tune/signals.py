@@ -62,6 +62,7 @@ __all__ = [
     "peak_near",
     "tooth_passing_frequency",
     "harmonics",
+    "harmonic_phasors",
     "alias_lines",
     "bandpass",
     "vibration_amplitude",
@@ -535,6 +536,40 @@ def harmonics(f0: float, k: int) -> FloatArray:
     if isinstance(k, bool) or int(k) != k or k < 1:
         raise ValueError(f"k must be a positive integer, got {k!r}")
     return f0 * np.arange(1, int(k) + 1, dtype=float)
+
+
+def harmonic_phasors(x: ArrayLike, fs: float, freqs_hz: ArrayLike) -> NDArray[np.complex128]:
+    """Complex amplitudes ``X_k`` of the lines at ``freqs_hz``: ``x(t) ~ sum Re(X_k e^{j w_k t})``.
+
+    The Hann-windowed discrete-time Fourier transform evaluated at each frequency (not at
+    the FFT bins), ``X = 2 sum w x e^{-j w t} / sum w``, after removing a linear trend (the
+    steady following error of a ramp). Exact for a line at ``f`` up to the leakage of the
+    other lines through the Hann window's side lobes (-31 dB, falling 18 dB/octave: negligible
+    once the record holds many periods of the line spacing; Harris, *Proc. IEEE* 66 (1978)
+    51-83). ``t = 0`` at the first sample.
+
+    Parameters
+    ----------
+    x : array_like
+        Samples at ``fs``.
+    fs : float
+        Sampling rate, Hz.
+    freqs_hz : array_like
+        Line frequencies, Hz (known, e.g. the tooth passing harmonics).
+
+    Returns
+    -------
+    ndarray, complex
+        One amplitude per frequency (``|X_k|`` is the line amplitude, in the unit of ``x``).
+    """
+    y = _as_signal(x)
+    fs = _check_positive(fs, "fs")
+    t = np.arange(len(y)) / fs
+    y = y - np.polyval(np.polyfit(t, y, 1), t)
+    w = np.hanning(len(y))
+    f = np.atleast_1d(np.asarray(freqs_hz, float))
+    E = np.exp(-2j * np.pi * f[:, None] * t[None, :])
+    return 2.0 * (E @ (w * y)) / np.sum(w)
 
 
 def alias_lines(

@@ -84,7 +84,7 @@ import numpy as np
 
 from . import paper, signals
 from .experiment import Experiment, load_experiment
-from .params import CascadeGains
+from .params import CascadeGains, CurrentSetpointFilters
 from .signals import CARRIER_FMIN_HZ, HILBERT_BAND, carrier_frequency
 
 __all__ = [
@@ -334,12 +334,18 @@ def _gain_entry(entry) -> tuple[Any, dict]:
             if isinstance(g, CascadeGains):
                 spec[name] = g
                 params.update({f"{name}.{k}": getattr(g, k) for k in GAIN_KEYS})
-            elif isinstance(g, Mapping) and set(g) <= set(GAIN_KEYS):
-                spec[name] = {k: float(v) for k, v in g.items()}
-                params.update({f"{name}.{k}": float(v) for k, v in g.items()})
+            elif isinstance(g, Mapping) and set(g) <= set(GAIN_KEYS) | {"filters"}:
+                f = g.get("filters")
+                if f is not None and not isinstance(f, CurrentSetpointFilters):
+                    raise ValueError(f"filters for axis {name!r} must be a "
+                                     f"CurrentSetpointFilters, got {f!r}")
+                spec[name] = {k: (v if k == "filters" else float(v)) for k, v in g.items()}
+                params.update({f"{name}.{k}": float(v) for k, v in g.items() if k != "filters"})
+                if f is not None:
+                    params[f"{name}.filters"] = [dataclasses.asdict(sec) for sec in f.sections]
             else:
                 raise ValueError(f"gains for axis {name!r} must be a CascadeGains or a dict "
-                                 f"with keys from {GAIN_KEYS}, got {g!r}")
+                                 f"with keys from {GAIN_KEYS} (and 'filters'), got {g!r}")
         return ("axes", spec), params
     raise ValueError(f"a gains dict has gain keys {GAIN_KEYS} (both axes) or axis names "
                      f"(per axis), not a mix: {sorted(map(str, keys))}")
@@ -413,13 +419,18 @@ def apply_variant(experiment: Experiment, steps: list) -> Experiment:
             exp = (exp.with_gains(spec) if isinstance(spec, CascadeGains)
                    else exp.with_gains(None, **spec))
         else:
-            per_axis = {}
+            per_axis, filters = {}, {}
             for name, g in spec.items():
                 if name not in exp.axes:
                     raise KeyError(f"no axis {name!r} in the experiment; have {sorted(exp.axes)}")
+                if not isinstance(g, CascadeGains) and "filters" in g:
+                    g = dict(g)
+                    filters[name] = g.pop("filters")
                 per_axis[name] = (g if isinstance(g, CascadeGains)
                                   else dataclasses.replace(exp.axes[name].gains, **g))
             exp = exp.with_gains(per_axis)
+            if filters:
+                exp = exp.with_filters(filters)
     return exp
 
 
