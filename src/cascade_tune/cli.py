@@ -20,6 +20,7 @@ COMMANDS = {
     "bode": ("bode", "write Bode and compliance figures (PNG)"),
     "simulate": ("simulate", "co-simulate an experiment (drives + milling)"),
     "sweep": ("sweep", "co-simulate variants (e.g. several Kv) in parallel"),
+    "optimize": ("optimize", "gains and current-setpoint filters for least process vibration"),
     "reproduce": ("reproduce", "the whole paper reproduction from the shipped data"),
 }
 

@@ -380,8 +380,9 @@ class AxisSearch:
 
     def seeds(self) -> np.ndarray:
         """Structured starting points: ``K_p`` raised (x2, x4, x8) with ``T_i`` as loaded
-        and x5, a notch (``zeta`` 0.5 or 1, depth 0.1) at 300-600 Hz (where the chain modes of a ball-screw axis re-cross
-        0 dB when ``K_p`` rises), rows ``(n, n_free)`` inside the bounds."""
+        and x5, a notch (``zeta`` 0.5 or 1, depth 0.1) at 300-600 Hz (where the chain modes
+        of a ball-screw axis re-cross 0 dB when ``K_p`` rises), rows ``(n, n_free)`` inside
+        the bounds."""
         g = self.axis.gains
         rows = []
         for kf in (2.0, 4.0, 8.0):
@@ -561,6 +562,23 @@ class ProcessTuning:
     def feasible(self) -> bool:
         return self.status == "ok"
 
+    def cosimulated(self) -> dict:
+        """Co-simulated TCP vibration per axis, as loaded (the baseline run) and with the
+        recommended set (the first verification run): amplitude at ``f_t``, RMS of the
+        harmonics (m) and their relative changes. Empty without a verification."""
+        if not self.verification or "error" in self.verification[0]:
+            return {}
+        out = {}
+        for a, v in self.verification[0]["axes"].items():
+            ship = np.abs(self.load.tcp[a])
+            rec = np.asarray(v["cosim_tcp"])
+            out[a] = {"shipped_f_t": float(ship[0]), "recommended_f_t": float(rec[0]),
+                      "change_f_t": float(rec[0] / ship[0] - 1),
+                      "shipped_rms": float(rms_of_lines(ship)),
+                      "recommended_rms": float(rms_of_lines(rec)),
+                      "change_rms": float(rms_of_lines(rec) / rms_of_lines(ship) - 1)}
+        return out
+
     def as_dict(self) -> dict:
         def sets(d):
             return {a: {"gains": {k: getattr(s["gains"], k) for k in
@@ -572,7 +590,8 @@ class ProcessTuning:
                 "recommended": sets(self.recommended), "shipped": sets(self.shipped),
                 "constraints": self.constraints.as_dict(), "predicted": self.predicted,
                 "checks": self.checks, "pareto": self.pareto,
-                "verification": self.verification, "timing": self.timing,
+                "verification": self.verification, "cosimulated": self.cosimulated(),
+                "timing": self.timing,
                 "f_t": self.load.f_t, "freqs_hz": self.load.freqs_hz.tolist()}
 
 
@@ -959,7 +978,9 @@ def _verify(exp, tuning: ProcessTuning, searches, analyse, n, executor, max_work
         got = process_load(summ)
         for a, (g, f) in c.items():
             ax = searches[a].axis.replace(filters=f, gains=g)
-            pred = np.abs(_predict_fixed(ax, tuning.load, a))
+            C = _predict_fixed(ax, tuning.load, a) / tuning.load.force[a]
+            pred = np.abs(C * tuning.load.force[a])
+            own = np.abs(C * got.force[a])  # with this run's own force harmonics
             sim = np.abs(got.tcp[a])
             row["axes"][a] = {
                 "gains": {"kv": g.kv, "kp": g.kp, "ti": g.ti},
@@ -968,6 +989,8 @@ def _verify(exp, tuning: ProcessTuning, searches, analyse, n, executor, max_work
                 "cosim_tcp_rms": float(rms_of_lines(sim)),
                 "predicted_tcp_rms": float(rms_of_lines(pred)),
                 "rel_error": (pred / sim - 1).tolist(),
+                "predicted_tcp_own_force": own.tolist(),
+                "rel_error_own_force": (own / sim - 1).tolist(),
                 "cosim_acc": np.abs(got.acc[a]).tolist(),
                 "force": np.abs(got.force[a]).tolist()}
         out.append(row)

@@ -1,0 +1,197 @@
+"""``cascade-tune optimize``: gains and current-setpoint filters that lower the process vibration.
+
+::
+
+    cascade-tune optimize [EXPERIMENT] [--axes x,y] [--objective displacement]
+                          [--min-pm 40] [--min-gm-db 6] [--max-ms 2.0]
+                          [--bounds kp=0.5:8,ti=0.2:10,...] [--no-filters]
+                          [--verify 8] [--workers N] [--seed 0] [--json] [--out DIR]
+
+Runs :func:`cascade_tune.optimize.tune_for_process` on the experiment (default
+``paper_2022``): a co-simulation with the gains as loaded gives the force harmonics, the
+linear model predicts the TCP vibration of any set, the search keeps every loop inside the
+constraints, and ``--verify N`` candidates are co-simulated through
+:func:`cascade_tune.sweep.sweep` (``--workers`` processes).
+
+Printed: per axis the recommended gains and filters, the margins of every loop (recommended
+and as loaded), the predicted TCP amplitude per harmonic and its RMS, and the verification
+table (co-simulated vs predicted amplitude per harmonic).
+
+``--json`` prints ``{"recommended": {"<axis>": {"gains", "filters"}}, "constraints",
+"predicted", "verification": [...], "status", "message", "checks", "pareto", ...}`` (SI).
+
+``--out DIR`` writes ``DIR/machine.toml`` (the input machine, every axis written out, with the
+recommended gains and filters) and ``DIR/experiment.toml`` (the input experiment pointing at
+it, program and material by absolute path, no ``[gains]`` overrides), atomically, so that
+``cascade-tune simulate DIR/experiment.toml`` runs the recommended set; plus
+``DIR/optimize.json``.
+
+Exit status: 0 when the recommended set meets the constraints, 1 when the request is
+infeasible (the closest set is reported and written), 2 on bad arguments or files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from . import emit_json
+
+
+def add_parser(p) -> None:
+    p.add_argument("experiment", nargs="?", default="paper_2022",
+                   help="experiment TOML file or shipped name (default: paper_2022)")
+    p.add_argument("--axes", default="x,y", help="axes to tune, comma-separated (default x,y)")
+    p.add_argument("--objective", default="displacement",
+                   choices=("displacement", "normal", "acceleration", "weighted"),
+                   help="vibration measure minimised (default: TCP displacement of each axis)")
+    p.add_argument("--min-pm", type=float, default=40.0, help="phase margin, deg (default 40)")
+    p.add_argument("--min-gm-db", type=float, default=6.0, help="gain margin, dB (default 6)")
+    p.add_argument("--max-ms", type=float, default=2.0, help="peak sensitivity (default 2.0)")
+    p.add_argument("--bounds", default="",
+                   help="search bounds NAME=LO:HI,... (gains as factors of the loaded value; "
+                        "e.g. kp=0.5:8,kv=1:1.5,notch_f=150:1500)")
+    p.add_argument("--no-filters", action="store_true", help="search the gains only")
+    p.add_argument("--verify", type=int, default=8,
+                   help="candidates co-simulated for the verification (default 8)")
+    p.add_argument("--workers", type=int, default=None, help="processes of the verification")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a report")
+    p.add_argument("--out", metavar="DIR", help="write machine.toml and experiment.toml here")
+
+
+def _bounds(text: str) -> dict:
+    from .._toml import ParameterError
+
+    out = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        name, _, rng = item.partition("=")
+        lo, _, hi = rng.partition(":")
+        try:
+            out[name.strip()] = (float(lo), float(hi if hi else lo))
+        except ValueError:
+            raise ParameterError("<command line>", "--bounds",
+                                 f"expected NAME=LO:HI, got {item!r}") from None
+    return out
+
+
+def write_recommended(tuning, experiment, outdir) -> dict[str, Path]:
+    """``machine.toml`` and ``experiment.toml`` of the recommended set (module docstring)."""
+    from .._toml import dumps, read_toml, write_atomic
+    from ..params import machine_to_dict
+
+    out = Path(outdir)
+    exp = experiment
+    machine = exp.machine
+    axes = dict(machine.axes)
+    spec = read_toml(exp.source)
+    mapping = {prog: spec.get("machine", {}).get(prog, prog) for prog in ("x", "y")}
+    for prog, s in tuning.recommended.items():
+        name = mapping[prog]
+        axes[name] = axes[name].replace(gains=s["gains"], filters=s["filters"])
+    m = dataclasses.replace(machine, axes=axes)
+    header = (f"{machine.name}: written by cascade-tune optimize {Path(exp.source).name}\n"
+              f"from {machine.source}; status {tuning.status}: {tuning.message}")
+    files = {"machine": write_atomic(out / "machine.toml", dumps(machine_to_dict(m), header))}
+    spec = {k: v for k, v in spec.items() if k != "gains"}
+    spec["machine"] = {**spec.get("machine", {}), "file": "machine.toml"}
+    spec["process"] = {**spec["process"], "gcode": str(Path(exp.process.gcode_path).resolve()),
+                       "material": str(Path(exp.process.material.source).resolve())}
+    files["experiment"] = write_atomic(
+        out / "experiment.toml",
+        dumps(spec, f"{exp.name}: the experiment with the recommended set (machine.toml)"))
+    return files
+
+
+def run(args) -> int:
+    from .._toml import ParameterError
+    from ..experiment import load_experiment
+    from ..optimize import Constraints, tune_for_process
+
+    exp = load_experiment(args.experiment)
+    axes = [a.strip() for a in args.axes.split(",") if a.strip()]
+    try:
+        cons = Constraints(min_phase_margin_deg=args.min_pm, min_gain_margin_db=args.min_gm_db,
+                           max_ms=args.max_ms)
+        say = None if args.json else (lambda m: print(f"... {m}", file=sys.stderr))
+        res = tune_for_process(exp, axes=axes, bounds=_bounds(args.bounds) or None,
+                               constraints=cons, objective=args.objective,
+                               filters=() if args.no_filters else ("lowpass", "notch"),
+                               verify=args.verify, max_workers=args.workers, seed=args.seed,
+                               progress=say)
+    except ValueError as e:
+        if isinstance(e, ParameterError):
+            raise
+        print(f"cascade-tune optimize: error: {e}", file=sys.stderr)
+        return 2
+    d = res.as_dict()
+    if args.out:
+        files = write_recommended(res, exp, args.out)
+        from .._toml import write_atomic
+
+        files["json"] = write_atomic(Path(args.out) / "optimize.json",
+                                     json.dumps(d, indent=2, default=float))
+        d["files"] = {k: str(v) for k, v in files.items()}
+    if args.json:
+        emit_json(d)
+    else:
+        _print(res, d)
+    return 0 if res.feasible else 1
+
+
+def _print(res, d) -> None:
+    print(f"status: {res.status} -- {res.message}")
+    for a, s in d["recommended"].items():
+        if a not in res.checks:
+            continue
+        g = s["gains"]
+        print(f"\naxis {a}: K_v = {g['kv']:.4g} 1/s, K_p = {g['kp']:.4g} N m s/rad, "
+              f"T_i = {g['ti'] * 1e3:.4g} ms (loaded: K_p = {d['shipped'][a]['gains']['kp']:.4g},"
+              f" T_i = {d['shipped'][a]['gains']['ti'] * 1e3:.4g} ms)")
+        for f in s["filters"]:
+            if f["f_num"] is None:
+                print(f"  low-pass  f = {f['f_den']:.1f} Hz, zeta = {f['zeta_den']:.3f}")
+            else:
+                print(f"  notch     f = {f['f_den']:.1f} Hz, zeta_den = {f['zeta_den']:.3f}, "
+                      f"depth zeta_num/zeta_den = {f['zeta_num'] / f['zeta_den']:.3f}")
+        print("  loop       set          PM deg   GM dB    Ms    crossover Hz  stable")
+        for which in ("recommended", "shipped"):
+            for loop, m in res.checks[a][which]["margins"].items():
+                print(f"  {loop:<9s}  {which:<11s}  {m['phase_margin_deg']:6.1f}  "
+                      f"{m['gain_margin_db']:6.1f}  {m['ms']:5.2f}  {m['crossover_hz']:9.1f}"
+                      f"     {m['stable']}")
+        p = res.predicted[a]
+        print("  predicted TCP amplitude (um) at " + ", ".join(f"{f:.1f}" for f in p["freqs_hz"])
+              + " Hz")
+        for which in ("shipped", "recommended"):
+            q = p[which]
+            print(f"    {which:<11s} " + "  ".join(f"{v * 1e6:7.4f}" for v in q["tcp"])
+                  + f"   RMS {q['tcp_rms'] * 1e6:.4f} um")
+        ch = p["recommended"]["tcp_rms"] / p["shipped"]["tcp_rms"] - 1
+        print(f"    change of the RMS: {100 * ch:+.1f} %")
+    if res.verification:
+        print("\nverification (co-simulated vs predicted TCP amplitude, um; error %):")
+        for row in res.verification:
+            if "error" in row:
+                print(f"  {row['label']}: failed: {row['error']}")
+                continue
+            for a, v in row["axes"].items():
+                print(f"  {row['label']:<12s} {a}: " + "  ".join(
+                    f"{c * 1e6:.4f}/{q * 1e6:.4f} ({100 * e:+.1f})" for c, q, e in
+                    zip(v["cosim_tcp"], v["predicted_tcp"], v["rel_error"], strict=True))
+                    + f"   RMS {v['cosim_tcp_rms'] * 1e6:.4f}")
+                print(" " * 18 + "with the run's own forces: error " + "  ".join(
+                    f"{100 * e:+.1f}" for e in v["rel_error_own_force"]) + " %")
+    cs = res.cosimulated()
+    if cs:
+        print("\nco-simulated TCP vibration, as loaded -> recommended:")
+        for a, c in cs.items():
+            print(f"  {a}: at f_t {c['shipped_f_t'] * 1e6:.4f} -> {c['recommended_f_t'] * 1e6:.4f}"
+                  f" um ({100 * c['change_f_t']:+.1f} %), RMS of the harmonics "
+                  f"{c['shipped_rms'] * 1e6:.4f} -> {c['recommended_rms'] * 1e6:.4f} um "
+                  f"({100 * c['change_rms']:+.1f} %)")
+    t = res.timing
+    print(f"\n{t.get('linear_candidates', 0)} linear candidates in {t.get('search_s', 0):.1f} s;"
+          f" total {t.get('total_s', 0):.1f} s")
