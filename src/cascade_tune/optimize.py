@@ -645,6 +645,7 @@ def tune_for_process(
     popsize: int = 12,
     maxiter: int = 60,
     restarts: int = 2,
+    local_maxfev: int = 200,
     passes: int = 2,
     progress=None,
 ) -> ProcessTuning:
@@ -678,16 +679,17 @@ def tune_for_process(
         Candidates co-simulated for the verification (0: none).
     executor, max_workers
         Of the verification :func:`~cascade_tune.sweep.sweep`.
-    seed, popsize, maxiter, restarts, passes
+    seed, popsize, maxiter, restarts, local_maxfev, passes
         Differential evolution settings (``restarts`` independent populations, seeds
-        ``seed, seed + 1, ...``); ``passes``: rounds of the coordinate descent (``"normal"``
-        objective only).
+        ``seed, seed + 1, ...``), evaluations of the Nelder-Mead polish, rounds of the
+        coordinate descent (``"normal"`` objective only).
     progress : callable, optional
         ``progress(message)``.
 
     Returns
     -------
     ProcessTuning
+        Axes not in ``axes`` keep their loaded set (and are not checked).
         ``status == "infeasible"`` (with the closest set and the violated constraints in
         ``message``) when no set meets the constraints; never raises for that.
     """
@@ -762,7 +764,7 @@ def tune_for_process(
                 return J, r
 
             x = _search_axis(srch, rows, archive[a], best_x[a], seed, popsize, maxiter,
-                             restarts)
+                             restarts, local_maxfev)
             best_x[a] = x
             r = srch.evaluate(x)
             cur_X[a], cur_A[a] = r["X_k"][0], r["A_k"][0]
@@ -849,7 +851,7 @@ SOFT_PENALTY = 10.0
 
 
 def _search_axis(srch: AxisSearch, rows, archive, x0, seed, popsize, maxiter,
-                 restarts) -> np.ndarray:
+                 restarts, maxfev) -> np.ndarray:
     """Global then local search of one axis; returns the best candidate that passes the
     fine check (or the closest one).
 
@@ -881,13 +883,14 @@ def _search_axis(srch: AxisSearch, rows, archive, x0, seed, popsize, maxiter,
     x = X[np.argmin(np.where(v > 0, np.inf, J))] if (v == 0).any() else X[np.argmin(v)]
     f_x = hard(x)
     loc = scipy.optimize.minimize(hard, x, method="Nelder-Mead", bounds=sb,
-                                  options={"maxfev": 200, "xatol": 1e-4, "fatol": 1e-6})
+                                  options={"maxfev": maxfev, "xatol": 1e-4, "fatol": 1e-6})
     if loc.fun < f_x:
         x = loc.x
-    return _checked(srch, archive, x, hard)
+    return _checked(srch, archive, x, hard, maxfev=max(maxfev // 2, 1))
 
 
-def _checked(srch: AxisSearch, archive, x, hard, tries: int = 3) -> np.ndarray:
+def _checked(srch: AxisSearch, archive, x, hard, tries: int = 3,
+             maxfev: int = 100) -> np.ndarray:
     """``x`` if it passes :meth:`AxisSearch.check` (fine grid, python-control poles), else:
     tighten the search constraints by the measured difference between the search grid's
     and the fine margins of ``x``, restart Nelder-Mead from the best archived candidate that
@@ -913,7 +916,8 @@ def _checked(srch: AxisSearch, archive, x, hard, tries: int = 3) -> np.ndarray:
         x0 = X[np.argmin(np.where(v > 0, np.inf, J))]
         loc = scipy.optimize.minimize(hard, x0, method="Nelder-Mead",
                                       bounds=srch.scipy_bounds(),
-                                      options={"maxfev": 100, "xatol": 1e-4, "fatol": 1e-6})
+                                      options={"maxfev": maxfev, "xatol": 1e-4,
+                                               "fatol": 1e-6})
         x = loc.x if loc.fun < hard(x0) else x0
     return x
 
