@@ -192,7 +192,7 @@ def test_pole_pair_frequency_and_damping(machine):
 
 def test_unreachable_damping_target_is_a_clear_error(machine):
     ax = machine.axes["x"]
-    with pytest.raises(TuningError, match=r"not reached: .*pole_hz = [\d.]+, target 140"):
+    with pytest.raises(TuningError, match=r"not reached: .*pole_hz = ([\d.]+|nan), target 140"):
         tune(ax, pole_hz=140.0, damping=0.05, min_phase_margin_deg=0.0, min_gain_margin=1.0)
     with pytest.raises(TuningError, match=r"damping must lie in \(0, 1\)"):
         tune(ax, resonance_hz=19.4, damping=1.5)

@@ -397,7 +397,7 @@ md("""
 
 The position loop is a plain P controller without velocity feed-forward (`kff_v = 0`, the
 paper's cascade), so at constant feed the axis lags its set-point by the following error
-e = v/K_v: 4.69 mm/s per axis / 52.66 1/s ≈ 89 µm (half of it in section B). Both axes have
+e = v/K_v: 4.69 mm/s per axis / 52.97 1/s ≈ 89 µm (half of it in section B). Both axes have
 the same K_v, so on the straight 45° path the lag is *along* the path (≈ 126 µm) and produces
 no contour error; what the process sees across the path is the vibration, a few µm. The
 deviation is TCP − set-point, where the TCP is the table position (load side of the screw,

@@ -19,7 +19,7 @@ and the amplitudes at the tooth-passing frequency and its harmonic, 66.6 Hz and 
 increase.*
 
 Here: the shipped experiment (notebook 04) co-simulated at several K_v — multiples of the tuned
-52.66 1/s (3.16 (m/min)/mm), speed and current loops unchanged — the envelope spectra overlaid
+52.97 1/s (3.18 (m/min)/mm), speed and current loops unchanged — the envelope spectra overlaid
 (Fig. 9 style), a table of the envelope amplitudes at 19.4 / 66.3 / 132.7 Hz (the model's lines
 are at exactly k·f_t = k·66.33 Hz; the paper writes 66.6 / 133.3 Hz), the linear prediction of
 the same trend (`tuning.kv_study`: the closed-cascade compliance at these frequencies) and what

@@ -75,7 +75,8 @@ OBJECTIVES = ("normal", "displacement", "acceleration", "weighted")
 
 #: Default search bounds per axis. ``kp``/``ti``/``kv``: factors of the loaded value
 #: (``(1, 1)``: fixed); filter frequencies in Hz, damping ratios and the notch depth
-#: ``zeta_num/zeta_den`` (1: no notch) dimensionless.
+#: ``zeta_num/zeta_den`` (1: no notch) dimensionless; a low-pass at the upper bound of
+#: ``lowpass_f`` is off.
 DEFAULT_BOUNDS = {
     "kv": (1.0, 1.0),
     "kp": (0.5, 8.0),
@@ -94,7 +95,7 @@ SEARCH_MARGIN = (0.5, 0.2, 0.01)
 
 def search_grid() -> np.ndarray:
     """Frequency grid of the search, rad/s: 0.05-50 Hz (1.6 % apart), 50-1500 Hz, where
-    crossovers meet the mechanical modes (0.5 %), 1500-4000 Hz (1.6 %); 1410 points."""
+    crossovers meet the mechanical modes (0.5 %), 1500-4000 Hz (1.6 %); 1200 points."""
     parts = [default_omega(0.05, 50.0, 440), default_omega(50.0, 1500.0, 700)[1:],
              default_omega(1500.0, 4000.0, 62)[1:]]
     return np.concatenate(parts)
@@ -367,7 +368,8 @@ class AxisSearch:
         return out
 
     def encode(self, gains: CascadeGains) -> np.ndarray:
-        """The vector of a plain gain set (no notch, the low-pass at its upper bound)."""
+        """The vector of a plain gain set (no notch, no low-pass: both at their "off"
+        values, depth 1 and the upper frequency bound)."""
         p = {"kv": gains.kv, "kp": gains.kp, "ti": gains.ti,
              "lowpass_f": self.bounds["lowpass_f"][1], "lowpass_zeta": 0.7,
              "notch_f": self.bounds["notch_f"][0], "notch_zeta": 0.5, "notch_depth": 1.0}
@@ -411,7 +413,11 @@ class AxisSearch:
         """``(f_num, zeta_num, f_den, zeta_den)`` arrays ``(m, n_sections)``, one column per
         searched section kind (:data:`FILTER_KINDS` order)."""
         m = len(p["kp"])
-        cols = {"lowpass": (np.full(m, np.inf), np.zeros(m), p["lowpass_f"], p["lowpass_zeta"]),
+        # a low-pass at the upper bound of its frequency is off (numerator = denominator)
+        off = p["lowpass_f"] >= self.bounds["lowpass_f"][1] * (1 - 1e-9)
+        cols = {"lowpass": (np.where(off, p["lowpass_f"], np.inf),
+                            np.where(off, p["lowpass_zeta"], 0.0), p["lowpass_f"],
+                            p["lowpass_zeta"]),
                 "notch": (p["notch_f"], p["notch_depth"] * p["notch_zeta"], p["notch_f"],
                           p["notch_zeta"])}
         return tuple(np.stack([cols[k][i] for k in self.filters], -1).reshape(m, -1)
@@ -422,7 +428,7 @@ class AxisSearch:
         p = {k: float(v[0]) for k, v in self.params(x).items()}
         g = dataclasses.replace(self.axis.gains, kv=p["kv"], kp=p["kp"], ti=p["ti"])
         secs = []
-        if "lowpass" in self.filters:
+        if "lowpass" in self.filters and p["lowpass_f"] < self.bounds["lowpass_f"][1] * (1 - 1e-9):
             secs.append(FilterSection(f_den=p["lowpass_f"], zeta_den=p["lowpass_zeta"]))
         if "notch" in self.filters:
             if p["notch_depth"] < 1.0:
@@ -830,7 +836,7 @@ def _inside(x, bounds) -> np.ndarray:
     """``x`` clipped a hair inside ``bounds`` (differential evolution rejects an ``x0`` on
     a bound after its own rescaling)."""
     lo, hi = np.array(bounds, float).T
-    eps = 1e-9 * (hi - lo)
+    eps = 1e-12 * (hi - lo)
     return np.clip(x, lo + eps, hi - eps)
 
 
@@ -886,10 +892,10 @@ def _search_axis(srch: AxisSearch, rows, archive, x0, seed, popsize, maxiter,
                                   options={"maxfev": maxfev, "xatol": 1e-4, "fatol": 1e-6})
     if loc.fun < f_x:
         x = loc.x
-    return _checked(srch, archive, x, hard, maxfev=max(maxfev // 2, 1))
+    return _checked(srch, archive, x, hard, _inside(x0, sb), maxfev=max(maxfev // 2, 1))
 
 
-def _checked(srch: AxisSearch, archive, x, hard, tries: int = 3,
+def _checked(srch: AxisSearch, archive, x, hard, x_start, tries: int = 3,
              maxfev: int = 100) -> np.ndarray:
     """``x`` if it passes :meth:`AxisSearch.check` (fine grid, python-control poles), else:
     tighten the search constraints by the measured difference between the search grid's
@@ -900,6 +906,8 @@ def _checked(srch: AxisSearch, archive, x, hard, tries: int = 3,
         fine = srch.check(*srch.set_of(x))
         if fine["feasible"]:
             return x
+        if not (np.concatenate([srch.violation(q[2]) for q in archive]) == 0).any():
+            break
         r = srch.evaluate(x[None])
         d = [0.0, 0.0, 0.0]
         for loop in ("speed", "position"):
@@ -912,14 +920,29 @@ def _checked(srch: AxisSearch, archive, x, hard, tries: int = 3,
         J = np.concatenate([q[1] for q in archive])
         v = np.concatenate([srch.violation(q[2]) for q in archive])
         if not (v == 0).any():
-            return x
+            return _closest(srch, X, v, x, x_start)
         x0 = X[np.argmin(np.where(v > 0, np.inf, J))]
         loc = scipy.optimize.minimize(hard, x0, method="Nelder-Mead",
                                       bounds=srch.scipy_bounds(),
                                       options={"maxfev": maxfev, "xatol": 1e-4,
                                                "fatol": 1e-6})
         x = loc.x if loc.fun < hard(x0) else x0
-    return x
+    if srch.check(*srch.set_of(x))["feasible"]:
+        return x
+    X = np.concatenate([q[0] for q in archive])
+    return _closest(srch, X, np.concatenate([srch.violation(q[2]) for q in archive]), x,
+                    x_start)
+
+
+def _closest(srch: AxisSearch, X, v, x, x0, n: int = 6) -> np.ndarray:
+    """Of ``x``, the start ``x0`` and the ``n`` archived rows of least search violation, the
+    one of least violation under the fine check (which also counts instability)."""
+    best, best_v = x, srch.check(*srch.set_of(x))["violation"]
+    for xi in [x0] + [X[i] for i in np.argsort(v)[:n]]:
+        vi = srch.check(*srch.set_of(xi))["violation"]
+        if vi < best_v:
+            best, best_v = xi, vi
+    return best
 
 
 def _pareto_rows(srch: AxisSearch, archive, n_best: int = 2000) -> list[dict]:

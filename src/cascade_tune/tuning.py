@@ -199,9 +199,10 @@ def speed_small_time_constant(axis: Axis) -> float:
     """Sum of the small time constants of the speed loop, s.
 
     The closed current loop (magnitude optimum) ``~ 1/(1 + 2 T_u s)``, the zero-order hold of
-    the torque set point ``T_speed/2`` and the speed filter ``T_speed_filter``
+    the torque set point ``T_M`` (:func:`~cascade_tune.linear.equivalent_delays`) and the
+    speed filter ``T_speed_filter``
     (Schröder Sect. 3.2, sum of small time constants):
-    ``T_sigma = 2 T_u + T_speed/2 + T_speed_filter``.
+    ``T_sigma = 2 T_u + T_M + T_speed_filter``.
     """
     c = axis.control
     d = equivalent_delays(c)
