@@ -5,8 +5,8 @@
     cascade-tune optimize [EXPERIMENT] [--axes x,y] [--objective displacement]
                           [--min-pm 40] [--min-gm-db 6] [--max-ms 2.0]
                           [--bounds kp=0.5:8,ti=0.2:10,...] [--no-filters]
-                          [--verify 8] [--workers N] [--seed 0] [--maxiter 60]
-                          [--restarts 2] [--local-maxfev 200] [--json] [--out DIR]
+                          [--verify 8] [--workers N] [--seed 0] [--maxiter 40]
+                          [--restarts 4] [--local-maxfev 200] [--json] [--out DIR]
 
 Runs :func:`cascade_tune.optimize.tune_for_process` on the experiment (default
 ``paper_2022``): a co-simulation with the gains as loaded gives the force harmonics, the
@@ -59,10 +59,10 @@ def add_parser(p) -> None:
                    help="candidates co-simulated for the verification (default 8)")
     p.add_argument("--workers", type=int, default=None, help="processes of the verification")
     p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
-    p.add_argument("--maxiter", type=int, default=60,
-                   help="generations of each differential evolution (default 60)")
-    p.add_argument("--restarts", type=int, default=2,
-                   help="independent differential evolutions per axis (default 2)")
+    p.add_argument("--maxiter", type=int, default=40,
+                   help="generations of each differential evolution (default 40)")
+    p.add_argument("--restarts", type=int, default=4,
+                   help="independent differential evolutions per axis (default 4)")
     p.add_argument("--local-maxfev", type=int, default=200,
                    help="evaluations of the Nelder-Mead polish (default 200)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a report")
