@@ -767,7 +767,9 @@ def plot_compliance(
         if isinstance(f_res, str):
             if f_res != "auto":
                 raise ValueError(f"f_res must be a frequency, 'auto' or None, got {f_res!r}")
-            marks.append(float(fi[int(np.argmax(mag))]))
+            from .linear import grid_peak
+
+            marks.append(grid_peak(2.0 * np.pi * fi, mag)[0])
     if not isinstance(f_res, str):
         marks = _floats(f_res)
     for fr in marks:
@@ -786,7 +788,7 @@ def plot_compliance(
 
 
 def save(fig: Figure, path: str | os.PathLike[str], *, dpi: float = 150, **kwargs: Any) -> Path:
-    """Save ``fig`` to ``path``, creating missing directories; returns the path.
+    """Save ``fig`` to ``path`` atomically, creating missing directories; returns the path.
 
     Parameters
     ----------
@@ -802,7 +804,9 @@ def save(fig: Figure, path: str | os.PathLike[str], *, dpi: float = 150, **kwarg
     -------
     pathlib.Path
     """
+    from .files import atomic_write
+
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=dpi, **kwargs)
+    with atomic_write(p, "path") as tmp:  # a temporary name in the folder, then renamed
+        fig.savefig(tmp, dpi=dpi, **kwargs)
     return p

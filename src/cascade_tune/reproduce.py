@@ -25,7 +25,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,10 +33,13 @@ import numpy as np
 
 from . import paper, signals
 from . import verdict as V
+from ._toml import ParameterError
 from .cosim import cosimulate
+from .errors import RunError
 from .experiment import Experiment, load_experiment
+from .files import atomic_write
 from .signals import HILBERT_BAND, carrier_frequency
-from .sweep import envelope_spectrum, line_key, summarize, sweep, tooth_passing_of
+from .sweep import envelope_spectrum, line_key, result_warnings, summarize, sweep, tooth_passing_of
 
 __all__ = ["reproduce", "Report", "Row", "Table", "envelope_spectrum", "HILBERT_BAND",
            "carrier_frequency", "THRESHOLDS"]
@@ -142,6 +144,7 @@ class Report:
     tables: list[Table] = field(default_factory=lambda: [
         Table("Comparison with the paper", VERDICT_COLUMNS)])
     not_run: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
     figures: list = field(default_factory=list)
     details: dict = field(default_factory=dict)
     timing: dict = field(default_factory=dict)
@@ -163,6 +166,7 @@ class Report:
 
     def as_dict(self) -> dict:
         return {"rows": self.rows, "counts": self.counts(), "not_run": self.not_run,
+                "warnings": self.warnings,
                 "tables": [t.as_dict() for t in self.tables[1:]], "figures": self.figures,
                 "thresholds": THRESHOLDS, "details": self.details, "timing": self.timing}
 
@@ -172,6 +176,8 @@ class Report:
                    f"{v} {n}" for v, n in self.counts().items()) + ".", ""]
         if self.not_run:
             out += ["Not run in this report: " + "; ".join(self.not_run) + ".", ""]
+        if self.warnings:
+            out += ["## Warnings", ""] + [f"- {w}" for w in self.warnings] + [""]
         for t in self.tables:
             out += t.markdown()
         out += ["## Timing", ""] + [f"- {k}: {v:.2f} s" for k, v in self.timing.items()]
@@ -204,12 +210,6 @@ def _thr(key: str) -> str:
     return f"{v:g} Hz" if key.endswith("_hz") else f"{v * 100:g} %"
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 # =========================================================================== pipeline
 
 
@@ -240,10 +240,29 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     progress : callable
         Called with one line of text per stage (``None``: silent).
     """
+    from .files import OutputDir
+
+    with OutputDir(out) as od:  # checked first; replaces `out` as a whole at the end
+        rep = _reproduce(od.path, quick, experiment, kv_factors, workers, executor, figures,
+                         progress)
+    rep.figures = [str(od.final_path(f)) for f in rep.figures]
+    (progress or (lambda *_: None))(f"wrote {od.final / 'report.md'}")
+    return rep
+
+
+def _check_sections(exp: Experiment) -> None:
+    """The reproduction analyses the first section (and the feed changes between sections)."""
+    if not exp.sections:
+        raise ParameterError(exp.source, "process.sections",
+                             "the paper reproduction needs at least one section (label = N "
+                             "number of a G-code line, as the cut of Table 1)")
+
+
+def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, figures,
+               progress) -> Report:
     say = progress or (lambda *_: None)
-    outdir = Path(out)
-    outdir.mkdir(parents=True, exist_ok=True)
     exp = load_experiment(experiment) if isinstance(experiment, (str, Path)) else experiment
+    _check_sections(exp)
     rep = Report()
     t_all = time.perf_counter()
 
@@ -259,6 +278,7 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     run_exp = exp.with_window(t_end=exp.t_start + 1.5) if quick else exp
     t0 = time.perf_counter()
     r = cosimulate(run_exp)
+    rep.warnings += result_warnings(r, first)
     rep.timing["co-simulation (warm-up + window)"] = time.perf_counter() - t0
     steady = first if (first in r.meta["sections"] and _n(r.section(first)) >= 1000) else None
     seg = r.section(steady) if steady else r.analysed
@@ -288,7 +308,7 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
                                    "names": [v["name"] for v in variants["runs"]]}
         for v, s, e in zip(variants["runs"], sw.summaries, sw.errors, strict=True):
             if e is not None:
-                raise RuntimeError(f"variant {v['name']!r} failed: {e['type']}: {e['message']}")
+                raise RunError(f"variant {v['name']!r} failed: {e['type']}: {e['message']}")
             by_name[v["name"]] = s
     if variants["reuse_base"]:
         by_name["baseline"] = base
@@ -310,9 +330,10 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
         rep.figures += _figures(outdir, exp, r, base, windows, trends, f_res, f_t, main_ax,
                                 quick)
     rep.timing["total"] = time.perf_counter() - t_all
-    _atomic_write(outdir / "report.md", rep.markdown())
-    _atomic_write(outdir / "report.json", json.dumps(rep.as_dict(), indent=1, default=_num))
-    say(f"wrote {outdir / 'report.md'}")
+    with atomic_write(outdir / "report.md") as fh:
+        fh.write(rep.markdown())
+    with atomic_write(outdir / "report.json") as fh:
+        fh.write(json.dumps(rep.as_dict(), indent=1, default=_num))
     return rep
 
 

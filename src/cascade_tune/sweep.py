@@ -153,6 +153,48 @@ def tooth_passing_of(result, segment: slice | None = None) -> float:
     return abs(float(psi[-1] - psi[0])) / float(t[-1] - t[0]) / (2.0 * math.pi) * teeth
 
 
+def _where(label: str) -> str:
+    return "the analysed window" if label == "analysed" else f"section {label}"
+
+
+def result_warnings(result, section: str | None = "A") -> list[str]:
+    """What makes a co-simulation result meaningless or partial (thresholds stated):
+
+    the run did not finish (``meta["complete"]``); ``section`` is not in the analysed window
+    for ``_MIN_SECTION_SAMPLES`` steps (the whole window is used); blocks in which the TCP
+    deviated from the set-point motion by more than the experiment's ``window_margin``
+    (``meta["window_retries"]``); no chip in the summarised interval (``h.max == 0``: the
+    tool never touches the material; always the last entry).
+    """
+    r = result
+    seg, label = _segment(r, section)
+    out = []
+    if not r.meta.get("complete", True):
+        out.append("the run did not finish (partial result)")
+    if section is not None and label != section:
+        out.append(f"section {section!r} is not in the analysed window for at least "
+                   f"{_MIN_SECTION_SAMPLES} steps: summarised the whole analysed window")
+    if r.meta.get("window_retries"):
+        out.append(
+            f"the TCP deviated from the set-point motion by more than window_margin = "
+            f"{r.meta['window_margin'] * 1e6:.3g} um within {r.meta['window_retries']} "
+            f"block(s), by up to {r.meta['window_pad_max'] * 1e6:.4g} um: the drives do not "
+            "follow the program (gains? forces?)")
+    if "h" in r and not np.max(r["h"][seg], initial=0.0) > 0:
+        out.append(f"no engagement: the tool removes no material in {_where(label)} "
+                   f"({float(r.t[seg][0]):.4g}-{float(r.t[seg][-1]):.4g} s; largest chip 0 m, "
+                   "|F| = 0 N)")
+    return out
+
+
+def _quiet_sigint() -> None:
+    """Worker initialiser: Ctrl-C reaches the whole process group; a worker ends at once and
+    silently (the parent reports the interrupt), instead of printing its own traceback."""
+    import signal
+
+    signal.signal(signal.SIGINT, lambda *_: os._exit(130))
+
+
 def envelope_spectrum(result, axis: str, segment: slice, method: str = "peaks",
                       f_ref: float | None = None,
                       band: tuple[float, float] = HILBERT_BAND) -> signals.EnvelopeSpectrum:
@@ -234,7 +276,13 @@ def summarize(
         (``spectra=True``) ``{"{ax}.{m}": {"f": ndarray, "a": ndarray}}``: the envelope
         spectra up to 500 Hz (for :func:`cascade_tune.plots.plot_kv_spectra`).
     ``warnings``
-        Notes on what could not be computed.
+        What makes the numbers meaningless or partial, computed against stated thresholds:
+        no chip in the interval (``h.max == 0``: the tool does not touch the material; the
+        spectra are then not computed, they would show numerical noise as peaks); a line of
+        ``lines_hz`` not found within ``tol_hz``; blocks in which the TCP deviated from the
+        set-point motion by more than the experiment's ``window_margin``
+        (``meta["window_retries"]`` of :func:`cascade_tune.cosimulate`); a run that did not
+        finish; an envelope that could not be computed.
 
     Parameters
     ----------
@@ -282,12 +330,16 @@ def summarize(
         "real_time_factor": sim_time / wall if wall else None,
         "complete": bool(r.meta.get("complete", True)),
     }
-    warnings: list[str] = []
+    warnings = result_warnings(r, section)
+    engaged = "h" not in r or bool(np.max(r["h"][seg], initial=0.0) > 0)
+    if not engaged:
+        warnings[-1:] = [warnings[-1] + ": spectra not computed"] if warnings else []
     f_t = tooth_passing_of(r, seg)
     out["f_t"] = f_t
     lines = list(lines_hz) if lines_hz is not None else (
         [paper.MOTOR_RESONANCE_HZ] + ([f_t, 2.0 * f_t] if f_t > 0 else []))
     spec_out: dict[str, dict] = {}
+    missing: dict[str, list[str]] = {}  # line -> spectra without it
     for ax in ("x", "y"):
         key = f"{ax}.a_table"
         if key not in r:
@@ -301,7 +353,7 @@ def summarize(
         else:
             fc = float(f_ref)
         out[f"{ax}.carrier_hz"] = fc
-        for m in ("peaks", "hilbert"):
+        for m in (("peaks", "hilbert") if engaged else ()):
             try:
                 es = envelope_spectrum(r, ax, seg, m, fc, band)
             except ValueError as e:
@@ -314,6 +366,7 @@ def summarize(
                 if pk is None:
                     out[f"{ax}.{m}.a@{k}Hz"] = float(np.interp(f0, es.f, es.a))
                     out[f"{ax}.{m}.f@{k}Hz"] = None
+                    missing.setdefault(k, []).append(f"{ax}.{m}")
                 else:
                     out[f"{ax}.{m}.a@{k}Hz"] = float(pk.amplitude)
                     out[f"{ax}.{m}.f@{k}Hz"] = float(pk.frequency)
@@ -321,6 +374,10 @@ def summarize(
                                     for p in es.peaks(n=n_peaks, fmin=1.0)]
             if spectra:
                 spec_out[f"{ax}.{m}"] = {"f": es.f, "a": es.a}
+    for k, where in missing.items():
+        warnings.append(f"no spectral line within {tol_hz:g} Hz of {k} Hz in "
+                        f"{', '.join(where)} (the a@{k}Hz reported there is the spectrum's "
+                        "floor, not a line)")
     dev = {}
     for ax in ("x", "y"):
         if f"tcp_{ax}" in r and f"{ax}_ref" in r:
@@ -727,6 +784,12 @@ class SweepResult:
     results: list | None = None
     meta: dict = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        keys = sorted({k for v in self.variants for k in v})
+        return (f"SweepResult({self.meta.get('experiment', '?')!r}, {len(self)} variants of "
+                f"{', '.join(keys) or '-'}, {len(self) - len(self.failed)} ok, "
+                f"{len(self.failed)} failed, {self.elapsed:.2f} s)")
+
     def __len__(self) -> int:
         return len(self.variants)
 
@@ -808,9 +871,10 @@ class SweepResult:
         text = json.dumps(self.as_dict(spectra=spectra, tracebacks=tracebacks), indent=indent,
                           allow_nan=False)
         if path is not None:
-            p = Path(path)
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_text(text + "\n")
+            from .files import atomic_write
+
+            with atomic_write(Path(path)) as fh:
+                fh.write(text + "\n")
         return text
 
 
@@ -855,8 +919,8 @@ def sweep(
         Workers of the default pool (default ``os.cpu_count()``, at most one per variant);
         1 runs the variants in this process.
     progress : callable, optional
-        ``progress(done, total)`` after each finished variant, e.g. a
-        :class:`cascade_tune.progress.ProgressBar`.
+        ``progress(done, total)`` after each finished variant, e.g.
+        :func:`cascade_tune.progress.callback` of a tqdm bar.
     analyse : callable, optional
         ``analyse(result) -> dict`` run in the worker; its dict is pickled back. Default
         (None): :func:`summarize`; ``False``: no summary (e.g. with ``keep_results``).
@@ -916,7 +980,8 @@ def sweep(
         if own:
             start_method = mp_context or default_start_method()
             executor = cf.ProcessPoolExecutor(max_workers=workers,
-                                              mp_context=mp.get_context(start_method))
+                                              mp_context=mp.get_context(start_method),
+                                              initializer=_quiet_sigint)
             executor_name = f"ProcessPoolExecutor({workers}, {start_method})"
         else:
             executor_name = type(executor).__name__

@@ -84,9 +84,18 @@ def _bounds(text: str) -> dict:
     return out
 
 
+def _write(path: Path, text: str) -> Path:
+    from ..files import atomic_write
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as fh:
+        fh.write(text)
+    return path
+
+
 def write_recommended(tuning, experiment, outdir) -> dict[str, Path]:
     """``machine.toml`` and ``experiment.toml`` of the recommended set (module docstring)."""
-    from .._toml import dumps, read_toml, write_atomic
+    from .._toml import dumps, read_toml
     from ..params import machine_to_dict
 
     out = Path(outdir)
@@ -101,12 +110,12 @@ def write_recommended(tuning, experiment, outdir) -> dict[str, Path]:
     m = dataclasses.replace(machine, axes=axes)
     header = (f"{machine.name}: written by cascade-tune optimize {Path(exp.source).name}\n"
               f"from {machine.source}; status {tuning.status}: {tuning.message}")
-    files = {"machine": write_atomic(out / "machine.toml", dumps(machine_to_dict(m), header))}
+    files = {"machine": _write(out / "machine.toml", dumps(machine_to_dict(m), header))}
     spec = {k: v for k, v in spec.items() if k != "gains"}
     spec["machine"] = {**spec.get("machine", {}), "file": "machine.toml"}
     spec["process"] = {**spec["process"], "gcode": str(Path(exp.process.gcode_path).resolve()),
                        "material": str(Path(exp.process.material.source).resolve())}
-    files["experiment"] = write_atomic(
+    files["experiment"] = _write(
         out / "experiment.toml",
         dumps(spec, f"{exp.name}: the experiment with the recommended set (machine.toml)"))
     return files
@@ -137,10 +146,8 @@ def run(args) -> int:
     d = res.as_dict()
     if args.out:
         files = write_recommended(res, exp, args.out)
-        from .._toml import write_atomic
-
-        files["json"] = write_atomic(Path(args.out) / "optimize.json",
-                                     json.dumps(d, indent=2, default=float))
+        files["json"] = _write(Path(args.out) / "optimize.json",
+                               json.dumps(d, indent=2, default=float))
         d["files"] = {k: str(v) for k, v in files.items()}
     if args.json:
         emit_json(d)
