@@ -172,7 +172,7 @@ def test_cross_field_checks_at_load_time(tmp_path, exp_change, machine_change, k
     ("machine", "k = 75000.0", "k = 1e300", "defaults.coupling.k"),
     ("machine", "mass = 480.3725398912", "mass = 4.8e-6", "axes.x.table.mass"),
     ("machine", "u_dc = 600.0", "u_dc = 6e6", "defaults.limits.u_dc"),
-    ("machine", "kv = 52.663052913718616", "kv = 1e5", "defaults.gains.kv"),
+    ("machine", "kv = 52.96844820840719", "kv = 1e5", "defaults.gains.kv"),
     ("exp", "diameter_mm = 40.0", "diameter_mm = 4000.0", "process.cutter.diameter_mm"),
     ("exp", "a_p_mm = 2.0", "a_p_mm = 200.0", "process.workpiece.a_p_mm"),
     ("exp", "warmup = 0.3", "warmup = 1e6", "cosim.warmup"),

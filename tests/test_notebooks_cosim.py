@@ -7,9 +7,12 @@ Kernel ``python3`` (``/work/venv/bin/python -m ipykernel install --sys-prefix`` 
 The committed notebooks carry no outputs; they are built by ``notebooks/build/make_0[45].py``.
 """
 
+import math
 import re
 
 from nbutil import check_builders, execute
+
+import cascade_tune as cst
 
 NAMES = {"04": "04_milling_cosimulation.ipynb", "05": "05_kv_study.ipynb"}
 #: per-cell limit, s (the slowest quick cell takes a few seconds)
@@ -31,7 +34,8 @@ def test_notebook_04_cosimulation(monkeypatch):
     assert len(rows) == 4 and all(v == "none" for _, v in rows), rows
     # the following error v/Kv ~ 89 um
     m = re.search(r"A\s+X\s+([\d.]+)\s+(-?[\d.]+)", text)
-    assert m and abs(float(m.group(1)) - 89.07) < 0.1 and abs(abs(float(m.group(2))) - 89.0) < 1.0
+    e_x = 1e6 * 0.398 / 60 / math.sqrt(2) / cst.load_machine("dnm500").axes["x"].gains.kv
+    assert m and abs(float(m.group(1)) - e_x) < 0.1 and abs(abs(float(m.group(2))) - e_x) < 1.0
     # linear prediction vs co-simulation at k f_t: within a few per cent
     m = re.search(r"co-sim / linear: ([\d.]+) \.\. ([\d.]+)", text)
     assert m and 0.97 < float(m.group(1)) <= float(m.group(2)) < 1.03, m
