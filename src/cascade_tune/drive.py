@@ -40,8 +40,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from . import disturbances as _dist
 from ._jit import njit
 from ._toml import ParameterError
+from .disturbances import measured_angle, measured_currents, measured_speed, ripple_torque
 from .filters import COEF_PER_SECTION, biquad_chain, discrete_coefficients, steady_state
 from .motor import _torque
 from .params import MAX_FILTER_SECTIONS, Axis, CascadeGains
@@ -79,7 +81,8 @@ CP_SIZE = CP_FILT + COEF_PER_SECTION * MAX_FILTER_SECTIONS
 CS_BUF = 13  # delay line: 2 * MAX_DELAY slots (alpha, beta), oldest first
 MAX_DELAY = 4
 CS_FILT = CS_BUF + 2 * MAX_DELAY  # current-setpoint filter: 2 states per section
-CS_SIZE = CS_FILT + 2 * MAX_FILTER_SECTIONS
+# + states of the sensor models (last)
+CS_SIZE = CS_FILT + 2 * MAX_FILTER_SECTIONS + _dist.DS_SIZE
 
 #: Recorded per-step signals after the N positions and N speeds (see :func:`signal_names`).
 DRIVE_SIGNALS = ("i_d", "i_q", "u_d", "u_q", "M_M", "a_table", "e_x", "omega_ref", "M_ref",
@@ -104,11 +107,12 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
         cs[CS_wref] = x_ref
     elif k % int(cp[CP_np]) == 0:
         i_fb = 2 + N - 1 if cp[CP_fbtab] > 0.5 else 2
-        ex = x_ref - r * x[i_fb]
+        ex = x_ref - r * measured_angle(x[i_fb], cp)
         cs[CS_ex] = ex
         cs[CS_wref] = (cp[CP_kv] * ex + cp[CP_kffv] * v_ref) / r
     if k % int(cp[CP_ns]) == 0:
-        wf = cs[CS_wf] + cp[CP_alpha] * (w - cs[CS_wf])
+        w_m = measured_speed(x[2], w, cp[CP_Ts], cp, cs)
+        wf = cs[CS_wf] + cp[CP_alpha] * (w_m - cs[CS_wf])
         cs[CS_wf] = wf
         ew = cs[CS_wref] - wf
         M = cp[CP_kp] * (ew + cs[CS_Iw] / cp[CP_ti])
@@ -127,8 +131,7 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
         cs[CS_iqref] = M / cp[CP_kT]
         cs[CS_sat] = sat
     if k % int(cp[CP_nc]) == 0:
-        i_d = x[0]
-        i_q = x[1]
+        i_d, i_q = measured_currents(k, x[0], x[1], p * measured_angle(x[2], cp), cp)
         we = p * w
         ed = -i_d
         eq = cs[CS_iqref] - i_q
@@ -186,6 +189,7 @@ def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f0, f1, xp,
     u[1] = -s * cs[CS_ua] + c * cs[CS_ub]
     u[2] = F_L
     _derivative(x, u, pk, J, k, d, f0)
+    f0[2 + N] += ripple_torque(x[2], x[1], p, cp) / J[0]  # disturbances.TorqueRipple
     for i in range(n):
         acc = x[i]
         phf = 0.0
@@ -195,6 +199,7 @@ def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f0, f1, xp,
         xp[i] = acc
         h[i] = phf
     _derivative(xp, u, pk, J, k, d, f1)
+    f1[2 + N] += ripple_torque(xp[2], xp[1], p, cp) / J[0]
     inv_dt = 1.0 / cp[CP_dt]
     for j in range(n):
         f1[j] = (f1[j] - h[j]) * inv_dt
@@ -360,7 +365,7 @@ class DriveModel:
 def controller_vector(axis: Axis, gains: CascadeGains, dt: float) -> np.ndarray:
     """Pack gains, limits and sampling of the cascade for the compiled controller."""
     c, m, lim = axis.control, axis.motor, axis.limits
-    cp = np.zeros(CP_SIZE)
+    cp = np.zeros(CP_SIZE + _dist.DP_SIZE)  # disturbance block last (disturbances.pack)
     cp[CP_nc], cp[CP_ns], cp[CP_np] = controller_ratios(axis, dt)
     cp[CP_kv], cp[CP_kp], cp[CP_ti] = gains.kv, gains.kp, gains.ti
     cp[CP_kpi], cp[CP_tii] = gains.kp_i, gains.ti_i
@@ -450,8 +455,13 @@ def check_step(axis: Axis, dt: float, rigid: bool = False) -> None:
 
 
 def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
-                rigid: bool = False, mode: str = "position") -> DriveModel:
+                rigid: bool = False, mode: str = "position", disturbances=None,
+                axis_index: int = 0) -> DriveModel:
     """Assemble the discrete nonlinear axis (module docstring) for fixed step ``dt``.
+
+    ``disturbances`` (:class:`cascade_tune.disturbances.Disturbances`) switches on the
+    encoder, current-sensor and torque-ripple models of this axis; ``axis_index`` makes its
+    random stream differ from the other axis'.
 
     ``mode="speed"`` opens the position loop: the set-point input is then the motor speed
     reference ``omega*`` in rad/s (a speed-controlled drive; used for speed-loop FRFs).
@@ -477,6 +487,7 @@ def drive_model(axis: Axis, gains: CascadeGains | None = None, dt: float = 1e-4,
         raise ValueError(f"mode must be 'position' or 'speed', got {mode!r}")
     cp = controller_vector(axis, gains, dt)
     cp[CP_speed_mode] = 1.0 if mode == "speed" else 0.0
+    cp[-_dist.DP_SIZE:] = _dist.pack(disturbances, axis.motor.k_T, axis_index)
     dm = DriveModel(axis=axis, gains=gains, plant=plant, dt=dt, A0=A0, B0=B0, Phi=Phi, G0=G0,
                     G1=G1, cp=cp, x=np.zeros(plant.n_states), cs=np.zeros(CS_SIZE))
     dm.set_initial()
@@ -562,6 +573,7 @@ def simulate_axis(
     *,
     steady_start: bool | None = None,
     rigid: bool = False,
+    disturbances=None,
     chunk: int = 20000,
 ) -> SimResult:
     """Simulate one controlled feed axis at fixed step ``dt``.
@@ -584,6 +596,8 @@ def simulate_axis(
         Start in steady motion at ``v*(0)`` instead of at rest. Default: only when
         ``velocity`` is given and ``v*(0) != 0`` (a numerically differentiated step is never
         taken for a motion).
+    disturbances : Disturbances, optional
+        Encoder, current-sensor and torque-ripple models (:mod:`cascade_tune.disturbances`).
 
     Returns
     -------
@@ -605,7 +619,7 @@ def simulate_axis(
     xr = _as_series(setpoint, t, "setpoint")
     vr = np.gradient(xr, dt) if velocity is None else _as_series(velocity, t, "velocity")
     F = _as_series(load_force, t, "load_force")
-    dm = drive_model(axis, gains, dt, rigid=rigid)
+    dm = drive_model(axis, gains, dt, rigid=rigid, disturbances=disturbances)
     if steady_start is None:
         steady_start = velocity is not None and vr[0] != 0.0
     dm.set_initial(xr[0], vr[0] if steady_start else 0.0, F[0], steady=steady_start)
