@@ -232,6 +232,9 @@ CLI_CASES = [
     (["sweep", "--kp", "nan"], "--kp"),
     (["sweep", "--ti", "inf"], "--ti"),
     (["fit", "x.csv", "--f-min", "nan"], "--f-min"),  # was "0 usable frequencies"
+    (["optimize", "--verify", "-1"], "--verify"),      # was exit 0
+    (["optimize", "--maxiter", "0"], "--maxiter"),     # was exit 0
+    (["optimize", "--min-pm", "nan"], "--min-pm"),
     (["tune", "--min-phase-margin"], "--min-phase-margin"),  # argparse: expected one argument
     (["bogus"], "COMMAND"),
 ]

@@ -20,15 +20,20 @@ def number(text: str) -> float:
     return v
 
 
-def count(text: str) -> int:
+def count(text: str, low: int = 1) -> int:
     """``type=`` of a count option (``--workers``): an integer >= 1."""
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+        raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}") from None
+    if v < low:
+        raise argparse.ArgumentTypeError(f"must be an integer >= {low}, got {text!r}")
     return v
+
+
+def count0(text: str) -> int:
+    """``type=`` of a count option where 0 means none (``--verify 0``): an integer >= 0."""
+    return count(text, 0)
 
 
 def emit_json(obj) -> None:

@@ -38,7 +38,7 @@ import json
 import sys
 from pathlib import Path
 
-from . import emit_json
+from . import count, count0, emit_json, number
 
 
 def add_parser(p) -> None:
@@ -48,22 +48,22 @@ def add_parser(p) -> None:
     p.add_argument("--objective", default="displacement",
                    choices=("displacement", "normal", "acceleration", "weighted"),
                    help="vibration measure minimised (default: TCP displacement of each axis)")
-    p.add_argument("--min-pm", type=float, default=40.0, help="phase margin, deg (default 40)")
-    p.add_argument("--min-gm-db", type=float, default=6.0, help="gain margin, dB (default 6)")
-    p.add_argument("--max-ms", type=float, default=2.0, help="peak sensitivity (default 2.0)")
+    p.add_argument("--min-pm", type=number, default=40.0, help="phase margin, deg (default 40)")
+    p.add_argument("--min-gm-db", type=number, default=6.0, help="gain margin, dB (default 6)")
+    p.add_argument("--max-ms", type=number, default=2.0, help="peak sensitivity (default 2.0)")
     p.add_argument("--bounds", default="",
                    help="search bounds NAME=LO:HI,... (gains as factors of the loaded value; "
                         "e.g. kp=0.5:8,kv=1:1.5,notch_f=150:1500)")
     p.add_argument("--no-filters", action="store_true", help="search the gains only")
-    p.add_argument("--verify", type=int, default=8,
+    p.add_argument("--verify", type=count0, default=8,
                    help="candidates co-simulated for the verification (default 8)")
-    p.add_argument("--workers", type=int, default=None, help="processes of the verification")
+    p.add_argument("--workers", type=count, default=None, help="processes of the verification")
     p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
-    p.add_argument("--maxiter", type=int, default=40,
+    p.add_argument("--maxiter", type=count, default=40,
                    help="generations of each differential evolution (default 40)")
-    p.add_argument("--restarts", type=int, default=4,
+    p.add_argument("--restarts", type=count, default=4,
                    help="independent differential evolutions per axis (default 4)")
-    p.add_argument("--local-maxfev", type=int, default=200,
+    p.add_argument("--local-maxfev", type=count, default=200,
                    help="evaluations of the Nelder-Mead polish (default 200)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a report")
     p.add_argument("--out", metavar="DIR", help="write machine.toml and experiment.toml here")
