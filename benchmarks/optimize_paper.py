@@ -34,7 +34,7 @@ from _machine_info import print_header  # noqa: E402
 
 import cascade_tune as cst  # noqa: E402
 from cascade_tune.optimize import AxisSearch, harmonic_summary, process_load  # noqa: E402
-from cascade_tune.sweep import sweep  # noqa: E402
+from cascade_tune.sweeps import sweep  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -29,7 +29,7 @@ import cascade_tune as cst
 from cascade_tune.cli import main
 from cascade_tune.errors import ArgumentError, InputError, OutputError
 from cascade_tune.files import OutputDir, check_output_folder, resolve_input
-from cascade_tune.sweep import sweep  # (cst.sweep is the module once it is imported)
+from cascade_tune.sweeps import sweep
 
 DATA = Path(cst.data_path("experiments")).parent
 EXP_TEXT = (DATA / "experiments" / "paper_2022.toml").read_text()

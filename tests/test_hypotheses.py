@@ -6,7 +6,7 @@ import pytest
 
 import cascade_tune as cst
 from cascade_tune import hypotheses as H
-from cascade_tune.sweep import line_key
+from cascade_tune.sweeps import line_key
 
 F_T = 66.33
 

@@ -26,7 +26,7 @@ from cascade_tune.params import (
     machine_from_dict,
     machine_to_dict,
 )
-from cascade_tune.sweep import apply_variant, make_variants, sweep
+from cascade_tune.sweeps import apply_variant, make_variants, sweep
 
 QUICK = dict(verify=0, popsize=4, maxiter=4, restarts=1, local_maxfev=20)
 

@@ -2,7 +2,7 @@
 
 import cascade_tune as cst
 from cascade_tune.drive import drive_model
-from cascade_tune.sweep import SweepResult
+from cascade_tune.sweeps import SweepResult
 
 
 def test_reprs_are_one_short_line():

@@ -1,4 +1,4 @@
-"""Sweeps of the co-simulation (cascade_tune.sweep) and the progress bar.
+"""Sweeps of the co-simulation (cascade_tune.sweeps) and the progress bar.
 
 Short windows (0.2 s after the 0.3 s warm-up) and two variants keep this fast. Physics check:
 the steady following error of the P position loop is ``v / K_v`` (type-1 loop), so the mean
@@ -20,7 +20,7 @@ from cascade_tune import CascadeGains, SimulationDiverged
 from cascade_tune import cosim as cosim_mod
 from cascade_tune.experiment import load_experiment
 from cascade_tune.progress import callback, progress_bar
-from cascade_tune.sweep import (
+from cascade_tune.sweeps import (
     SweepResult,
     _ExperimentPayload,
     apply_variant,

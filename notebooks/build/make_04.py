@@ -48,7 +48,7 @@ import numpy as np
 import cascade_tune as cst
 from cascade_tune import paper, plots, signals
 from cascade_tune.linear import linear_model
-from cascade_tune.reproduce import HILBERT_BAND, carrier_frequency, envelope_spectrum
+from cascade_tune.reproduction import HILBERT_BAND, carrier_frequency, envelope_spectrum
 
 QUICK = bool(os.environ.get("CASCADE_TUNE_NB_QUICK"))  # set by the test suite
 exp = cst.load_experiment("paper_2022")
@@ -153,7 +153,7 @@ md("""
 
 The paper's envelope (Sect. 4): a spline through the local maxima "within the configured number
 of vibration amplitudes" — here one maximum per period of the dominant vibration of the
-acceleration signal, the largest spectral line above 300 Hz (`reproduce.carrier_frequency`).
+acceleration signal, the largest spectral line above 300 Hz (`cascade_tune.signals.carrier_frequency`).
 In the model that line is a high harmonic of the tooth force, 8·f_t on X and 7·f_t on Y,
 amplified by the nearby first coupled mode of the controlled axis (the resonances of
 `compliance_acc` above 300 Hz, printed below; notebook 01 has the modes of the bare chain), not
@@ -341,7 +341,7 @@ Both envelopes put their lines at k·f_t and neither has a line within 19.4 ± 1
 
 The closed cascade resonates at 19.4 Hz (by construction of the tuning, docs/model.md §2.5: the peak
 of the load-force → table compliance), but in the model **nothing excites it in a steady cut**
-(the reason text of the reproduction report, `reproduce._resonance_search`):
+(the reason text of the reproduction report, `cascade_tune.reproduction._resonance_line_row`):
 
 * the cutting force is periodic with f_t = 66.33 Hz — lines at k·f_t only, one tooth in the cut
   at a time (a_e = 8 mm) — and has no component at 19.4 Hz to drive the resonance;

@@ -40,7 +40,7 @@ import numpy as np
 import cascade_tune as cst
 from cascade_tune import paper, plots, signals
 from cascade_tune.linear import linear_model
-from cascade_tune.reproduce import carrier_frequency, envelope_spectrum
+from cascade_tune.reproduction import carrier_frequency, envelope_spectrum
 from cascade_tune.tuning import kv_study
 from cascade_tune.units import kv_to_m_min_mm
 

@@ -37,7 +37,7 @@ import numpy as np
 import cascade_tune as cst
 from cascade_tune.linear import default_omega, linear_model
 from cascade_tune.optimize import rms_of_lines, tune_for_process
-from cascade_tune.sweep import envelope_spectrum
+from cascade_tune.sweeps import envelope_spectrum
 
 QUICK = os.environ.get("CASCADE_TUNE_NB_QUICK") == "1"
 settings = (dict(popsize=6, maxiter=6, restarts=1, local_maxfev=40, verify=2, max_workers=1)

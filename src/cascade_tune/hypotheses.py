@@ -4,8 +4,8 @@ observations (Sect. 4, Figs. 8-9).
 Each :class:`Hypothesis` is one set of the models of :mod:`cascade_tune.disturbances` (and the
 cutter's runout), at the upper end of its plausible range for a machine of this class
 (``plausible=True``) or scaled beyond it (``multiple`` times the plausible value) to find what
-would be needed. Each is co-simulated by :func:`cascade_tune.sweep.sweep` at the K_v values
-:data:`KV_FACTORS` x the tuned K_v and summarised by :func:`cascade_tune.sweep.summarize`
+would be needed. Each is co-simulated by :func:`cascade_tune.sweeps.sweep` at the K_v values
+:data:`KV_FACTORS` x the tuned K_v and summarised by :func:`cascade_tune.sweeps.summarize`
 (section A, the paper's envelope: one spline knot per carrier period). Measured per axis:
 
 (a) ``line_above_floor``: a line within 19.4 +- 1 Hz of the envelope spectrum and its ratio
@@ -45,7 +45,7 @@ from .disturbances import (
     eccentric_runout,
 )
 from .experiment import Experiment
-from .sweep import line_key, summarize, sweep
+from .sweeps import line_key, summarize, sweep
 from .verdict import trend
 
 __all__ = ["Hypothesis", "default_hypotheses", "run_study", "evaluate", "LINE_FLOOR_RATIO",

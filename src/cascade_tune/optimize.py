@@ -33,7 +33,7 @@ vibrate least, under robust margins, and what does it cost?
    Every recommended set is re-checked with :func:`~cascade_tune.linear.linear_model` on its
    own fine grid before it is returned.
 6. **Verification** (:func:`tune_for_process`, ``verify=8``): the recommended set and the next
-   best distinct candidates co-simulated through :func:`cascade_tune.sweep.sweep` (any
+   best distinct candidates co-simulated through :func:`cascade_tune.sweeps.sweep` (any
    executor), predicted vs co-simulated amplitude per harmonic and axis.
 
 The Pareto front (:attr:`ProcessTuning.pareto`) holds the feasible candidates evaluated
@@ -217,7 +217,7 @@ def harmonic_summary(result, n_harmonics: int = 4, section: str = "A") -> dict:
     ``section``, ``feed`` and ``normal`` per axis, and per axis ``x``/``y`` and quantity
     ``force`` (N), ``tcp`` (m), ``acc`` (m/s^2): ``[[re, im], ...]``.
     """
-    from .sweep import tooth_passing_of
+    from .sweeps import tooth_passing_of
 
     seg, label = _segment(result, section)
     f_t = tooth_passing_of(result, seg)
@@ -680,11 +680,11 @@ def tune_for_process(
         gains only).
     baseline : CosimResult or dict, optional
         A co-simulation of the experiment as loaded (or its :func:`harmonic_summary`);
-        default: co-simulated here through :func:`~cascade_tune.sweep.sweep`.
+        default: co-simulated here through :func:`~cascade_tune.sweeps.sweep`.
     verify : int
         Candidates co-simulated for the verification (0: none).
     executor, max_workers
-        Of the verification :func:`~cascade_tune.sweep.sweep`.
+        Of the verification :func:`~cascade_tune.sweeps.sweep`.
     seed, popsize, maxiter, restarts, local_maxfev, passes
         Differential evolution settings (``restarts`` independent populations, seeds
         ``seed, seed + 1, ...``), evaluations of the Nelder-Mead polish, rounds of the
@@ -701,7 +701,7 @@ def tune_for_process(
     """
     import time
 
-    from .sweep import sweep
+    from .sweeps import sweep
 
     t0 = time.perf_counter()
     say = progress or (lambda msg: None)
@@ -987,7 +987,7 @@ def _candidates(searches, archive, best_x, n: int) -> list[dict]:
 
 
 def _verify(exp, tuning: ProcessTuning, searches, analyse, n, executor, max_workers, cos_kw):
-    from .sweep import sweep
+    from .sweeps import sweep
 
     cands = tuning.candidates[:n]
     entries = [{a: {"kv": g.kv, "kp": g.kp, "ti": g.ti, "filters": f}

@@ -1,9 +1,9 @@
 """Reports of co-simulation runs and sweeps: text summaries, sweep tables, JSON, figures.
 
 The library side of ``cascade-tune simulate`` and ``cascade-tune sweep`` (the commands parse
-arguments, call :func:`cascade_tune.cosimulate` / :func:`cascade_tune.sweep.sweep` and these
+arguments, call :func:`cascade_tune.cosimulate` / :func:`cascade_tune.sweeps.sweep` and these
 functions, and print); scripts and notebooks can call them the same way. The summaries are
-those of :func:`cascade_tune.sweep.summarize`.
+those of :func:`cascade_tune.sweeps.summarize`.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ TABLE_COLUMNS = (
 
 def summary_function(section: str = "A"):
     """The ``analyse`` function of a sweep summarising ``section`` (picklable)."""
-    from .sweep import summarize
+    from .sweeps import summarize
 
     return summarize if section == "A" else functools.partial(summarize, section=section)
 
@@ -222,7 +222,7 @@ def save_summary(summary: dict, path: Path, extra: dict | None = None) -> str:
     import json
 
     from .files import atomic_write
-    from .sweep import _jsonable
+    from .sweeps import _jsonable
 
     with atomic_write(path) as fh:
         fh.write(json.dumps(_jsonable({**(extra or {}), **summary}), indent=1,

@@ -386,7 +386,7 @@ def plot_kv_trend(
     trends : mapping (line name, axis) -> dict
         With ``kv`` (1/s), ``values`` and ``hilbert`` (m/s², None where no line), ``noise``
         (relative), ``f_hz``, ``trend`` and ``verdict`` (strings for the panel title), as
-        built by :func:`cascade_tune.reproduce.reproduce`.
+        built by :func:`cascade_tune.reproduction.reproduce`.
     title : str, optional
         Figure title.
 

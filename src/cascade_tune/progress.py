@@ -1,6 +1,6 @@
 """Progress bars: `tqdm <https://tqdm.github.io>`_ and the ``progress(done, total)`` callbacks.
 
-:func:`cascade_tune.cosimulate` and :func:`cascade_tune.sweep.sweep` report progress through a
+:func:`cascade_tune.cosimulate` and :func:`cascade_tune.sweeps.sweep` report progress through a
 callback ``progress(done, total)``; :func:`callback` turns any tqdm bar into one::
 
     from tqdm.auto import tqdm              # a widget in Jupyter, text on a terminal

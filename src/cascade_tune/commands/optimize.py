@@ -12,7 +12,7 @@ Runs :func:`cascade_tune.optimize.tune_for_process` on the experiment (default
 ``paper_2022``): a co-simulation with the gains as loaded gives the force harmonics, the
 linear model predicts the TCP vibration of any set, the search keeps every loop inside the
 constraints, and ``--verify N`` candidates are co-simulated through
-:func:`cascade_tune.sweep.sweep` (``--workers`` processes).
+:func:`cascade_tune.sweeps.sweep` (``--workers`` processes).
 
 Printed: per axis the recommended gains and filters, the margins of every loop (recommended
 and as loaded), the predicted TCP amplitude per harmonic and its RMS, and the verification

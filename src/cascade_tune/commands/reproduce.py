@@ -43,7 +43,7 @@ def table_text(rows: list[dict]) -> str:
 
 
 def run(args) -> int:
-    from ..reproduce import reproduce
+    from ..reproduction import reproduce
 
     def say(msg):
         print(msg, file=sys.stderr, flush=True)

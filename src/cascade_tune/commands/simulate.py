@@ -9,7 +9,7 @@
 ``EXPERIMENT`` is an experiment TOML or a shipped name (default ``paper_2022``). ``--kv`` in
 1/s, ``--kv-m-min-mm`` in the CNC unit (m/min)/mm (converted with
 :func:`cascade_tune.units.kv_from_m_min_mm`); both set K_v of both axes. Several values run as
-a sweep (:func:`cascade_tune.sweep.sweep`, in parallel), printing one row per K_v.
+a sweep (:func:`cascade_tune.sweeps.sweep`, in parallel), printing one row per K_v.
 
 Window (program time, s): ``--t-start``/``--t-end`` as in :func:`cascade_tune.cosimulate`
 (default: the experiment's sections, A-C); ``--duration S`` ends ``S`` s after the start;
@@ -18,8 +18,8 @@ Window (program time, s): ``--t-start``/``--t-end`` as in :func:`cascade_tune.co
 Printed: wall time and real-time factor, the largest peaks of the envelope spectra of the
 table acceleration (peak envelope at the carrier period, Hilbert envelope of 800-1500 Hz) and
 their amplitudes at 19.4 Hz, f_t and 2 f_t, TCP deviation statistics in um, mean forces
-(:func:`cascade_tune.sweep.summarize`, over ``--section``, default A). ``--json`` prints the
-summary as JSON instead (SI units, keys as in :func:`~cascade_tune.sweep.summarize`, plus
+(:func:`cascade_tune.sweeps.summarize`, over ``--section``, default A). ``--json`` prints the
+summary as JSON instead (SI units, keys as in :func:`~cascade_tune.sweeps.summarize`, plus
 ``experiment``, ``gains``, ``files`` and ``wall_time`` of the whole run, s; no spectra
 arrays).
 
@@ -180,7 +180,7 @@ def _run_one(args, exp, kv, t_start, t_end, od) -> int:
     from ..cosim import cosimulate
     from ..progress import callback
     from ..results import SimulationDiverged
-    from ..sweep import _jsonable, summarize
+    from ..sweeps import _jsonable, summarize
 
     out = od.path
     import time
@@ -224,7 +224,7 @@ def _run_one(args, exp, kv, t_start, t_end, od) -> int:
 
 def _run_many(args, exp, kvs, t_start, t_end, od) -> int:
     from ..progress import callback
-    from ..sweep import sweep
+    from ..sweeps import sweep
 
     out = od.path
     bar = progress_bar(args, len(kvs), desc="sweep", unit="variant")

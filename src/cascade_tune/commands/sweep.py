@@ -7,7 +7,7 @@
                        [--section A] [--json] [--out DIR]
 
 The variants are the cartesian product of the value lists (K_v in 1/s or (m/min)/mm, K_p in
-N m s/rad, T_i in s; each applied to both axes), run by :func:`cascade_tune.sweep.sweep` on a
+N m s/rad, T_i in s; each applied to both axes), run by :func:`cascade_tune.sweeps.sweep` on a
 process pool of ``--workers`` processes (default: the CPU count), with a progress bar on
 stderr. Printed: one row per variant (parameters, wall time, real-time factor, RMS table
 acceleration, envelope amplitudes at 19.4 Hz, f_t and 2 f_t, TCP deviation, mean force) and
@@ -68,7 +68,7 @@ def run(args) -> int:
 
 def _run(args, exp, kvs, t_start, t_end, od) -> int:
     from ..progress import callback
-    from ..sweep import sweep
+    from ..sweeps import sweep
 
     out = od.path
     keep = out is not None and args.save_results

@@ -6,7 +6,7 @@ compact summary of each run (:func:`summarize`, computed in the worker), per-var
 and the elapsed time::
 
     import cascade_tune as cst
-    from cascade_tune.sweep import sweep
+    from cascade_tune.sweeps import sweep
 
     exp = cst.load_experiment("paper_2022")
     res = sweep(exp, kv=[30.0, 52.7, 80.0])          # 1/s; a process pool on this machine

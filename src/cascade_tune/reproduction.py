@@ -11,7 +11,7 @@ figures and ``report.md`` / ``report.json``.
 Every verdict comes from :mod:`cascade_tune.verdict` (vocabulary ``input``, ``reproduced``,
 ``partly``, ``not reproduced``, ``erratum``) applied to measured values with the threshold
 stated in the row. All co-simulation variants (K_v, friction off, dt/2) run through
-:func:`cascade_tune.sweep.sweep` and are summarised by :func:`cascade_tune.sweep.summarize`,
+:func:`cascade_tune.sweeps.sweep` and are summarised by :func:`cascade_tune.sweeps.summarize`,
 the one analysis pipeline; frequencies are those of the run (f_t from its spindle angle and
 teeth, the resonance from its linear model), the paper's numbers (:mod:`cascade_tune.paper`)
 are references only.
@@ -39,7 +39,7 @@ from .errors import RunError
 from .experiment import Experiment, load_experiment
 from .files import atomic_write
 from .signals import HILBERT_BAND, carrier_frequency
-from .sweep import envelope_spectrum, line_key, result_warnings, summarize, sweep, tooth_passing_of
+from .sweeps import envelope_spectrum, line_key, result_warnings, summarize, sweep, tooth_passing_of
 
 __all__ = ["reproduce", "Report", "Row", "Table", "envelope_spectrum", "HILBERT_BAND",
            "carrier_frequency", "THRESHOLDS"]
@@ -235,7 +235,7 @@ def reproduce(out: str | Path = "cascade-tune-report", *, quick: bool = False,
     kv_factors : sequence of float, optional
         K_v of the sweep as multiples of the tuned value (default 0.5, 1, 1.5, 2).
     workers : int, optional
-        Worker processes of the variants (:func:`cascade_tune.sweep.sweep`; 1: this process).
+        Worker processes of the variants (:func:`cascade_tune.sweeps.sweep`; 1: this process).
     executor : concurrent.futures.Executor, optional
         Run the variants there instead (e.g. a Dask client's executor).
     figures : bool
