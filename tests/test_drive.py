@@ -31,7 +31,7 @@ def _open_loop(dm, n, ua=0.0, ub=0.0, F=0.0):
     P = dm.plant
     xs = [dm.x.copy()]
     for _ in range(n):
-        drive._plant_step(dm.x, dm.cs, F, P.pk, P.J, P.k, P.d, dm.A0, dm.B0, dm.Phi, dm.G0,
+        drive._plant_step(dm.x, dm.cs, F, P.pk, P.J, P.k, P.d, dm.Phi, dm.G0,
                           dm.G1, dm.cp, u, f, g0, g1, xp)
         xs.append(dm.x.copy())
     return np.array(xs)

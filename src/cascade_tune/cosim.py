@@ -41,8 +41,8 @@ __all__ = ["cosimulate", "CosimResult"]
 
 @njit(cache=True)
 def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, fscale, ideal,
-                 xX, csX, pkX, JX, kX, dX, A0X, B0X, PhiX, G0X, G1X, cpX, wX, recX,
-                 xY, csY, pkY, JY, kY, dY, A0Y, B0Y, PhiY, G0Y, G1Y, cpY, wY, recY,
+                 xX, csX, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX,
+                 xY, csY, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY,
                  seg, bin_ptr, bin_seg, core, wpar, phi0, r_tooth, coef, a_p,
                  H, FT, F, tcp, touched):
     """``n`` coupled steps from global step ``k0``; returns (steps done, status).
@@ -70,10 +70,10 @@ def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, fscale, ideal,
         F[i, 0] = fx
         F[i, 1] = fy
         if not ideal:
-            if axis_step(k0 + i, xX, csX, xr[i], vxr[i], fx, pkX, JX, kX, dX, A0X, B0X, PhiX,
+            if axis_step(k0 + i, xX, csX, xr[i], vxr[i], fx, pkX, JX, kX, dX, PhiX,
                          G0X, G1X, cpX, wX, recX[i]):
                 return i, 2
-            if axis_step(k0 + i, xY, csY, yr[i], vyr[i], fy, pkY, JY, kY, dY, A0Y, B0Y, PhiY,
+            if axis_step(k0 + i, xY, csY, yr[i], vyr[i], fy, pkY, JY, kY, dY, PhiY,
                          G0Y, G1Y, cpY, wY, recY[i]):
                 return i, 3
     return n, 0
@@ -103,6 +103,8 @@ class CosimResult(SimResult):
 
 
 def _axis_arrays(dm: DriveModel, n: int):
+    """``(x, cs, *kernel_args, work, rec)`` of one axis: the arguments of
+    :func:`~cascade_tune.drive.axis_step` after the set-points (``rec``: one row a step)."""
     return (dm.x, dm.cs, *dm.kernel_args(), np.zeros((5, dm.plant.n_states + 3)),
             np.zeros((n, dm.n_rec)))
 
@@ -248,8 +250,8 @@ def cosimulate(
             xb, yb = (xr_pre, yr_pre) if is_ideal else (xr, yr)
             done, status = _cosim_block(
                 b, e - b, xb[b:e], vxr[b:e], yb[b:e], vyr[b:e], psi[b:e], spin[b:e],
-                fscale[b:e], is_ideal, AX[0], AX[1], *AX[2:13], AX[13][b:e],
-                AY[0], AY[1], *AY[2:13], AY[13][b:e],
+                fscale[b:e], is_ideal, *AX[:-1], AX[-1][b:e],
+                *AY[:-1], AY[-1][b:e],
                 *win, phi0, r_tooth, coef, a_p, H[b:e], FT[b:e], F[b:e], tcp[b:e], touched)
             if status != 1:
                 break
@@ -335,7 +337,7 @@ def _reference_steps(k0, k1, ideal, xr, vxr, yr, vyr, psi, spin, dms, AX, AY, H,
         if not ideal:
             for name, A, f, ref_, v_ in (("x", AX, F[k, 0], xr, vxr), ("y", AY, F[k, 1], yr, vyr)):
                 dm = dms[name]
-                if axis_step(k, dm.x, dm.cs, ref_[k], v_[k], f, *dm.kernel_args(), A[12], A[13][k]):
+                if axis_step(k, dm.x, dm.cs, ref_[k], v_[k], f, *dm.kernel_args(), A[-2], A[-1][k]):
                     raise SimulationDiverged(k * dm.dt, dm.state_dict(),
                                              f"axis {name} left the physical range", None)
     proc.reference_polygon = ref.polygon
@@ -348,7 +350,7 @@ def _assemble(exp, dms, sp, k0, k1, AX, AY, H, FT, F, tcp, proc, ideal, N, block
     # views, not copies: the result shares the run's arrays (peak memory of a long run)
     if not ideal:
         for name, A, dm in (("x", AX, dms["x"]), ("y", AY, dms["y"])):
-            rec = A[13]
+            rec = A[-1]
             for j, nm in enumerate(dm.names):
                 sig[f"{name}.{nm}"] = rec[sl, j]
     sig.update({

@@ -180,15 +180,15 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
 
 
 @njit(cache=True, inline="always")  # inlined into axis_step: ~12% of the drive step
-def _plant_step(x, cs, F_L, pk, J, k, d, A0, B0, Phi, G0, G1, cp, u, f0, f1, xp, h):
+def _plant_step(x, cs, F_L, pk, J, k, d, Phi, G0, G1, cp, u, f0, f1, xp, h):
     """Advance the plant by dt with the held converter voltage and load (ETD2).
 
     ETD2 in predictor form (Cox & Matthews 2002) for ``dx/dt = A0 x + B0 u + g(x)`` is
     ``x_p = Phi x + G0 (B0 u + g(x))``, ``x+ = x_p + G1 (g(x_p) - g(x)) / dt``. With
     ``A0 G0 = Phi - I`` it needs only the full right-hand side ``f = _derivative``:
     ``x_p = x + G0 f(x)``, ``x+ = x_p + G1 (f(x_p) - Phi f(x)) / dt`` (same cost, and no
-    remainder ``g`` to write out). ``A0, B0`` are the linear part that ``Phi, G0, G1``
-    discretise (not used here). ``f0, f1, xp, h`` are scratch.
+    remainder ``g`` to write out; ``A0, B0`` enter only through ``Phi, G0, G1``).
+    ``f0, f1, xp, h`` are scratch.
     """
     N = J.shape[0]
     n = x.shape[0]
@@ -262,7 +262,7 @@ def _record(rec, x, x_old, cs, u, x_ref, F_L, pk, J, cp, N):
 
 
 @njit(cache=True)
-def axis_step(k, x, cs, x_ref, v_ref, F_L, pk, J, kk, d, A0, B0, Phi, G0, G1, cp, work, rec):
+def axis_step(k, x, cs, x_ref, v_ref, F_L, pk, J, kk, d, Phi, G0, G1, cp, work, rec):
     """One fixed step of the controlled axis (controllers at step k, then plant over dt).
 
     ``work`` is a (5, n) scratch array; ``rec`` (length 2N + N_EXTRA) receives the signals at
@@ -274,18 +274,18 @@ def axis_step(k, x, cs, x_ref, v_ref, F_L, pk, J, kk, d, A0, B0, Phi, G0, G1, cp
     for i in range(x.shape[0]):
         x_old[i] = x[i]
     u = work[3, :3]
-    _plant_step(x, cs, F_L, pk, J, kk, d, A0, B0, Phi, G0, G1, cp, u, work[0], work[1],
+    _plant_step(x, cs, F_L, pk, J, kk, d, Phi, G0, G1, cp, u, work[0], work[1],
                 work[2], work[3, 3:])
     _record(rec, x, x_old, cs, u, x_ref, F_L, pk, J, cp, N)
     return _diverged(x, cp, N)
 
 
 @njit(cache=True)
-def _run(k0, n, x, cs, xr, vr, F, pk, J, kk, d, A0, B0, Phi, G0, G1, cp, rec):
+def _run(k0, n, x, cs, xr, vr, F, pk, J, kk, d, Phi, G0, G1, cp, rec):
     """Run ``n`` steps from step index ``k0``; returns the index of divergence or -1."""
     work = np.zeros((5, max(x.shape[0], 3 + x.shape[0])))
     for i in range(n):
-        if axis_step(k0 + i, x, cs, xr[i], vr[i], F[i], pk, J, kk, d, A0, B0, Phi, G0, G1,
+        if axis_step(k0 + i, x, cs, xr[i], vr[i], F[i], pk, J, kk, d, Phi, G0, G1,
                      cp, work, rec[i]):
             return i
     return -1
@@ -345,7 +345,7 @@ class DriveModel:
     def kernel_args(self):
         """The flat arrays :func:`axis_step` takes after ``(k, x, cs, x_ref, v_ref, F_L)``."""
         P = self.plant
-        return (P.pk, P.J, P.k, P.d, self.A0, self.B0, self.Phi, self.G0, self.G1, self.cp)
+        return (P.pk, P.J, P.k, P.d, self.Phi, self.G0, self.G1, self.cp)
 
     def set_initial(self, x_ref0: float = 0.0, v0: float = 0.0, F_L0: float = 0.0,
                     steady: bool | None = None) -> None:
