@@ -118,3 +118,26 @@ def test_help_of_the_console_script():
         p = subprocess.run([sys.executable, "-m", "cascade_tune.cli", cmd, "--help"],
                            capture_output=True, text=True, timeout=60)
         assert p.returncode == 0 and "--kv-m-min-mm" in p.stdout and "--quick" in p.stdout
+
+
+def test_a_diverged_run_keeps_its_partial_result_and_exits_1(capsys, tmp_path, monkeypatch):
+    # the error goes the CLI's one path (cascade-tune: error: ..., exit 1) and the --out
+    # folder is committed with the partial result, which loads
+    import cascade_tune as cst
+    import cascade_tune.cosim as cosim
+    from cascade_tune.results import SimulationDiverged
+
+    x = cst.load_machine("dnm500").axes["x"]
+    partial = cst.simulate_axis(x, t_end=0.01)
+
+    def diverge(*args, **kwargs):
+        raise SimulationDiverged(0.01, {"i_q": float("nan")}, "test", partial)
+
+    monkeypatch.setattr(cosim, "cosimulate", diverge)
+    out = tmp_path / "run"
+    assert main(["simulate", "paper_2022", "--quick", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "cascade-tune: error: simulation diverged at t = 0.010000 s (test)" in err
+    assert f"partial result written to {out / 'partial.npz'}" in err
+    assert "Traceback" not in err
+    assert len(load_result(out / "partial.npz").t) == len(partial.t)

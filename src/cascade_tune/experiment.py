@@ -66,14 +66,13 @@ def check_run_size(t_total: float, dt: float, file, key: str = "process.dt") -> 
     """
     from tqdm import tqdm
 
-    format_count, format_duration = tqdm.format_sizeof, tqdm.format_interval
 
     n = int(math.ceil(t_total / dt)) + 1
     if n > MAX_COSIM_SAMPLES:
         raise ParameterError(
-            file, key, f"dt = {dt:g} s gives {format_count(n)} steps for {t_total:.4g} s of "
-            f"program (limit {format_count(MAX_COSIM_SAMPLES)}): an estimated "
-            f"{format_duration(n / STEPS_PER_SECOND_ESTIMATE)} ([h:]mm:ss) and "
+            file, key, f"dt = {dt:g} s gives {tqdm.format_sizeof(n)} steps for {t_total:.4g} s of "
+            f"program (limit {tqdm.format_sizeof(MAX_COSIM_SAMPLES)}): an estimated "
+            f"{tqdm.format_interval(n / STEPS_PER_SECOND_ESTIMATE)} ([h:]mm:ss) and "
             f"{n * 500 / 1e9:.1f} GB; use dt >= {t_total / (MAX_COSIM_SAMPLES - 1):.3g} s or a "
             "shorter program")
     return n

@@ -54,6 +54,7 @@ import numpy as np
 import scipy.optimize
 
 from . import signals
+from .errors import InputError
 from .experiment import Experiment, load_experiment
 from .linear import CascadeEvaluator, default_omega, linear_model, margins_from_response
 from .params import Axis, CascadeGains, CurrentSetpointFilters, FilterSection
@@ -113,10 +114,6 @@ _PARAMS = tuple(DEFAULT_BOUNDS)
 FILTER_KINDS = ("lowpass", "notch")
 
 
-class InfeasibleError(ValueError):
-    """No set meets the constraints (raised only when asked to, see ``tune_for_process``)."""
-
-
 @dataclass(frozen=True)
 class Constraints:
     """Robustness limits applied to every loop and every crossover (all user-settable).
@@ -142,12 +139,12 @@ class Constraints:
         for k in ("min_phase_margin_deg", "min_gain_margin_db", "max_ms"):
             v = getattr(self, k)
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
-                raise ValueError(f"constraint {k} must be a finite number, got {v!r}")
+                raise InputError(f"constraint {k} must be a finite number, got {v!r}")
         if not self.max_ms > 1.0:
-            raise ValueError(f"max_ms must be > 1 (Ms >= 1 always), got {self.max_ms!r}")
+            raise InputError(f"max_ms must be > 1 (Ms >= 1 always), got {self.max_ms!r}")
         bad = set(self.loops) - {"current", "speed", "position"}
         if bad:
-            raise ValueError(f"unknown loops {sorted(bad)}; use current, speed, position")
+            raise InputError(f"unknown loops {sorted(bad)}; use current, speed, position")
 
     def violation(self, pm_deg, gm_db, ms, stable) -> np.ndarray:
         """Sum of the normalised shortfalls of one loop (0: feasible), vectorised.
@@ -222,7 +219,7 @@ def harmonic_summary(result, n_harmonics: int = 4, section: str = "A") -> dict:
     seg, label = _segment(result, section)
     f_t = tooth_passing_of(result, seg)
     if not f_t > 0:
-        raise ValueError(f"no spindle rotation in section {label}: no tooth passing harmonics")
+        raise InputError(f"no spindle rotation in section {label}: no tooth passing harmonics")
     freqs = signals.harmonics(f_t, n_harmonics)
     fs = 1.0 / result.dt
     t = result.t[seg]
@@ -276,7 +273,7 @@ def _bounds(axis: Axis, bounds: Mapping | None) -> dict[str, tuple[float, float]
     user = dict(bounds or {})
     bad = set(user) - set(_PARAMS)
     if bad:
-        raise ValueError(f"unknown bound(s) {sorted(bad)}; valid: {list(_PARAMS)}")
+        raise InputError(f"unknown bound(s) {sorted(bad)}; valid: {list(_PARAMS)}")
     out = {}
     g = axis.gains
     nyq = 0.5 / axis.control.T_speed
@@ -285,22 +282,22 @@ def _bounds(axis: Axis, bounds: Mapping | None) -> dict[str, tuple[float, float]
         try:
             lo, hi = (float(v) for v in b)
         except (TypeError, ValueError):
-            raise ValueError(f"bound {k} must be a pair (lo, hi), got {b!r}") from None
+            raise InputError(f"bound {k} must be a pair (lo, hi), got {b!r}") from None
         if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-            raise ValueError(f"bound {k} must be finite with lo <= hi, got {b!r}")
+            raise InputError(f"bound {k} must be finite with lo <= hi, got {b!r}")
         if k in _RELATIVE:
             if not lo > 0:
-                raise ValueError(f"bound {k} (factor of the loaded value) must be > 0, got {b!r}")
+                raise InputError(f"bound {k} (factor of the loaded value) must be > 0, got {b!r}")
             lo, hi = lo * getattr(g, k), hi * getattr(g, k)
         elif k.endswith("_f"):
             if not (lo > 0 and hi < nyq):
-                raise ValueError(f"bound {k} must lie in (0, {nyq:g}) Hz (speed-loop Nyquist), "
+                raise InputError(f"bound {k} must lie in (0, {nyq:g}) Hz (speed-loop Nyquist), "
                                  f"got {b!r}")
         elif k == "notch_depth":
             if not (lo >= 0 and hi <= 1):
-                raise ValueError(f"bound notch_depth must lie in [0, 1], got {b!r}")
+                raise InputError(f"bound notch_depth must lie in [0, 1], got {b!r}")
         elif not lo > 0:
-            raise ValueError(f"bound {k} must be > 0, got {b!r}")
+            raise InputError(f"bound {k} must be > 0, got {b!r}")
         out[k] = (lo, hi)
     return out
 
@@ -325,7 +322,7 @@ class AxisSearch:
         filters = tuple(filters)
         bad = set(filters) - set(FILTER_KINDS)
         if bad:
-            raise ValueError(f"unknown filter kinds {sorted(bad)}; use {list(FILTER_KINDS)}")
+            raise InputError(f"unknown filter kinds {sorted(bad)}; use {list(FILTER_KINDS)}")
         for kind in FILTER_KINDS:  # sections not searched: parameters fixed, section absent
             if kind not in filters:
                 for k in [k for k in _PARAMS if k.startswith(kind + "_")]:
@@ -707,14 +704,14 @@ def tune_for_process(
     say = progress or (lambda msg: None)
     exp = load_experiment(experiment) if isinstance(experiment, str) else experiment
     if objective not in OBJECTIVES:
-        raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        raise InputError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
     if isinstance(constraints, Mapping):
         constraints = Constraints(**constraints)
     cons = constraints or Constraints()
     axes = list(axes)
     for a in axes:
         if a not in exp.axes:
-            raise ValueError(f"no axis {a!r} in the experiment; have {sorted(exp.axes)}")
+            raise InputError(f"no axis {a!r} in the experiment; have {sorted(exp.axes)}")
     t_end_A = exp.sections[section][1] if section in exp.sections else None
     cos_kw = {"t_end": t_end_A} if t_end_A is not None else {}
     analyse = functools.partial(harmonic_summary, n_harmonics=n_harmonics, section=section)

@@ -75,9 +75,15 @@ def warn(args, messages, echo: bool = True) -> None:
             args._warnings.append(str(m))
 
 
+def progress_enabled(args) -> bool | None:
+    """``--progress auto|on|off`` as tqdm's ``disable`` reads it: None (only on a terminal),
+    True, False."""
+    return {"auto": None, "on": True, "off": False}[getattr(args, "progress", "auto")]
+
+
 def stage(args, text: str) -> None:
     """One line ``<text> ...`` on stderr before a phase that may take seconds (loading,
     analysis, figures), shown where the progress bar is (``--progress``; a terminal)."""
-    mode = getattr(args, "progress", "auto")
-    if {"on": True, "off": False}.get(mode, sys.stderr.isatty()):
+    enabled = progress_enabled(args)
+    if sys.stderr.isatty() if enabled is None else enabled:
         print(f"{text} ...", file=sys.stderr, flush=True)

@@ -122,27 +122,21 @@ def write_recommended(tuning, experiment, outdir) -> dict[str, Path]:
 
 
 def run(args) -> int:
-    from .._toml import ParameterError
     from ..experiment import load_experiment
     from ..optimize import Constraints, tune_for_process
 
     exp = load_experiment(args.experiment)
     axes = [a.strip() for a in args.axes.split(",") if a.strip()]
-    try:
-        cons = Constraints(min_phase_margin_deg=args.min_pm, min_gain_margin_db=args.min_gm_db,
-                           max_ms=args.max_ms)
-        say = None if args.json else (lambda m: print(f"... {m}", file=sys.stderr))
-        res = tune_for_process(exp, axes=axes, bounds=_bounds(args.bounds) or None,
-                               constraints=cons, objective=args.objective,
-                               filters=() if args.no_filters else ("lowpass", "notch"),
-                               verify=args.verify, max_workers=args.workers, seed=args.seed,
-                               maxiter=args.maxiter, restarts=args.restarts,
-                               local_maxfev=args.local_maxfev, progress=say)
-    except ValueError as e:
-        if isinstance(e, ParameterError):
-            raise
-        print(f"cascade-tune optimize: error: {e}", file=sys.stderr)
-        return 2
+    # a bad request raises InputError: the CLI's one error path (exit 2)
+    cons = Constraints(min_phase_margin_deg=args.min_pm, min_gain_margin_db=args.min_gm_db,
+                       max_ms=args.max_ms)
+    say = None if args.json else (lambda m: print(f"... {m}", file=sys.stderr))
+    res = tune_for_process(exp, axes=axes, bounds=_bounds(args.bounds) or None,
+                           constraints=cons, objective=args.objective,
+                           filters=() if args.no_filters else ("lowpass", "notch"),
+                           verify=args.verify, max_workers=args.workers, seed=args.seed,
+                           maxiter=args.maxiter, restarts=args.restarts,
+                           local_maxfev=args.local_maxfev, progress=say)
     d = res.as_dict()
     if args.out:
         files = write_recommended(res, exp, args.out)

@@ -38,8 +38,6 @@ end (README, "Inputs, errors and exit status").
 
 from __future__ import annotations
 
-import sys
-
 from ..errors import UsageError
 from ..files import output_dir
 from ..outputs import (
@@ -51,7 +49,7 @@ from ..outputs import (
     write_figures,
     write_kv_figures,
 )
-from . import count, emit_json, number, stage, warn
+from . import count, emit_json, number, progress_enabled, stage, warn
 
 #: ``--quick``: analysed window, s.
 QUICK_DURATION = 0.3
@@ -89,11 +87,6 @@ def add_run_arguments(p, *, sweep: bool = False) -> None:
 
 def add_parser(p) -> None:
     add_run_arguments(p)
-
-
-def fail(command: str, message: str, code: int = 2) -> int:
-    print(f"cascade-tune {command}: error: {message}", file=sys.stderr)
-    return code
 
 
 def load(args, command: str):
@@ -157,13 +150,15 @@ def progress_bar(args, total=None, desc="", unit="step"):
     from ..progress import progress_bar as bar
 
     return bar(total, desc=desc, unit=unit,
-               enabled={"auto": None, "on": True, "off": False}[args.progress])
+               enabled=progress_enabled(args))
 
 
 # --------------------------------------------------------------------------- run
 
 
 def run(args) -> int:
+    from ..results import SimulationDiverged
+
     kvs = kv_values(args)
     # --out is checked (and its staging folder made) before any work; it replaces the old
     # folder as a whole at the end, or is dropped on an error or Ctrl-C (files.OutputDir)
@@ -173,7 +168,11 @@ def run(args) -> int:
         t_start, t_end = window(args, exp)
         if len(kvs) > 1:
             return _run_many(args, exp, kvs, t_start, t_end, od)
-        return _run_one(args, exp, kvs[0] if kvs else None, t_start, t_end, od)
+        try:
+            return _run_one(args, exp, kvs[0] if kvs else None, t_start, t_end, od)
+        except SimulationDiverged as e:
+            diverged = e  # the folder keeps the partial result: commit it, then report
+    raise diverged  # a RunError: the CLI's one error path (exit 1)
 
 
 def _run_one(args, exp, kv, t_start, t_end, od) -> int:
@@ -193,8 +192,8 @@ def _run_one(args, exp, kv, t_start, t_end, od) -> int:
         bar.close()
         if out is not None and e.partial is not None:
             p = e.partial.save(out / "partial.npz")
-            print(f"partial result written to {od.final_path(p)}", file=sys.stderr)
-        return fail("simulate", str(e), 1)
+            e.add_note(f"partial result written to {od.final_path(p)}")
+        raise
     finally:
         bar.close()
     wall = time.perf_counter() - t0
