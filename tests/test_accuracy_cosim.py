@@ -111,6 +111,21 @@ def test_summary_keys_per_section_and_wall_of_the_slot(short_run):
     assert s["wall.A.max"] < 5e-6
 
 
+def test_summary_leaves_out_what_it_is_not_asked_for(short_run):
+    """``accuracy=False`` / ``chatter=False`` (the K_v and hypothesis studies): the other keys
+    are the same; the accuracy keys are the run's, computed once and the same when asked
+    again."""
+    from cascade_tune.summary import summarize
+
+    full = summarize(short_run, spectra=False)
+    lean = summarize(short_run, spectra=False, accuracy=False, chatter=False)
+    dropped = {k for k in full if k.startswith(("contour.", "wall.", "chatter."))}
+    assert dropped and not dropped & set(lean)
+    same = {k for k in full if k not in dropped and k != "warnings"}
+    assert {k: full[k] for k in same} == {k: lean[k] for k in same}
+    assert summarize(short_run, spectra=False) == full
+
+
 def test_workpiece_is_saved_and_loaded(short_run, tmp_path):
     p = short_run.save(tmp_path / "r.npz")
     back = cst.load_result(p)

@@ -54,3 +54,25 @@ def test_chatter_near_a_harmonic_is_still_resolved():
     u = _forced(T) + 10e-6 * np.sin(2 * math.pi * fc * T)
     c = chatter_analysis(T, u, F_T)
     assert c.detected and c.frequency_hz == pytest.approx(fc, abs=1.0)
+
+
+@pytest.mark.parametrize(("f_t", "n"), [(F_T, 1210), (F_T, 55000), (5000 / 3.0 - 1e-3, 400)])
+def test_harmonic_split_equals_svd_least_squares(f_t, n):
+    """The normal-equation split is the textbook least squares (SVD, np.linalg.lstsq) on the
+    same columns, also with a harmonic next to Nyquist (f_t = fs/6 - 1 mHz: k = 3 at Nyquist's
+    edge, its sine column nearly zero)."""
+    from cascade_tune.chatter import _harmonic_split
+
+    rng = np.random.default_rng(1)
+    t = 2.0 + np.arange(n) / FS
+    u = np.column_stack([_forced(t), 1e-6 * rng.standard_normal(n)])
+    k_max = int(math.floor(0.5 * FS / f_t - 1e-9))
+    cols = [np.ones(n), (t - t.mean()) / np.ptp(t)]
+    for k in range(1, k_max + 1):
+        cols += [np.cos(2 * math.pi * k * f_t * t), np.sin(2 * math.pi * k * f_t * t)]
+    M = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(M, u, rcond=None)
+    res_ref = u - M @ coef
+    sync, res = _harmonic_split(t, u, f_t, FS)
+    assert np.max(np.abs(res - res_ref)) < 1e-9 * np.max(np.abs(u))
+    assert np.max(np.abs(sync + res + M[:, :2] @ coef[:2] - u)) < 1e-9 * np.max(np.abs(u))

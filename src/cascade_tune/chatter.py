@@ -95,17 +95,37 @@ class ChatterResult:
     peak_hz: float | None
 
 
-def _harmonic_split(t, u, f_t, fs):
-    """Least-squares split of ``u`` (n, c) into the part on ``1, t, cos/sin(2 pi k f_t t)``
-    (returned without the constant and trend) and the residual."""
+def _harmonic_basis(t, f_t, fs) -> np.ndarray:
+    """The columns ``1, t, cos/sin(2 pi k f_t t)`` (k = 1 .. below Nyquist) at ``t``, (n, c).
+
+    The harmonics are the powers of ``exp(i 2 pi f_t t)`` (a running product: k roundings at
+    the k-th harmonic, instead of a cosine and a sine per harmonic and sample)."""
     k_max = int(math.floor(0.5 * fs / f_t - 1e-9))
     tc = t - t.mean()
-    cols = [np.ones_like(tc), tc / max(np.ptp(tc), 1e-300)]
-    for k in range(1, k_max + 1):
-        ph = 2.0 * math.pi * k * f_t * t
-        cols += [np.cos(ph), np.sin(ph)]
-    M = np.column_stack(cols)
-    coef, *_ = np.linalg.lstsq(M, u, rcond=None)
+    M = np.empty((t.size, 2 + 2 * k_max))
+    M[:, 0] = 1.0
+    M[:, 1] = tc / max(np.ptp(tc), 1e-300)
+    if k_max:
+        z = np.exp(2j * math.pi * f_t * t)
+        E = np.cumprod(np.broadcast_to(z[:, None], (t.size, k_max)), axis=1)
+        M[:, 2::2] = E.real
+        M[:, 3::2] = E.imag
+    return M
+
+
+def _harmonic_split(t, u, f_t, fs):
+    """Least-squares split of ``u`` (n, c) into the part on ``1, t, cos/sin(2 pi k f_t t)``
+    (returned without the constant and trend) and the residual.
+
+    Solved by the normal equations ``(M^T M) c = M^T u``, with the pseudo-inverse of the
+    symmetric ``M^T M`` (its eigenvalues below ``1e-12`` of the largest dropped: a harmonic at
+    Nyquist has a vanishing sine). The columns are nearly orthogonal over a window of several
+    tooth periods (condition of ``M^T M`` ~10), so this equals the SVD least squares to
+    rounding, at a tenth of its cost (tests/test_chatter.py compares both)."""
+    M = _harmonic_basis(t, f_t, fs)
+    lam, V = np.linalg.eigh(M.T @ M)
+    keep = lam > 1e-12 * lam[-1]
+    coef = V[:, keep] @ ((V[:, keep].T @ (M.T @ u)) / lam[keep][:, None])
     fit = M @ coef
     sync = fit - M[:, :2] @ coef[:2]
     return sync, u - fit

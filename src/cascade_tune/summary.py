@@ -157,6 +157,8 @@ def summarize(
     tol_hz: float = LINE_TOL_HZ,
     n_peaks: int = 5,
     spectra: bool = True,
+    accuracy: bool = True,
+    chatter: bool = True,
 ) -> dict:
     """A compact summary of a co-simulation: envelope spectra, line amplitudes, RMS, forces.
 
@@ -251,6 +253,14 @@ def summarize(
         Peaks listed per spectrum.
     spectra : bool, default True
         Include the spectra arrays.
+    accuracy : bool, default True
+        Include the ``contour.*`` and ``wall.*`` keys. They describe the whole run, not the
+        interval, and are computed once per result (the final workpiece's geometry is the
+        costly part); an analysis that reads only the spectra (the K_v and hypothesis
+        studies) leaves them out.
+    chatter : bool, default True
+        Include the ``chatter.*`` keys (an analysis that reads only the spectra leaves them
+        out).
 
     Returns
     -------
@@ -344,8 +354,10 @@ def summarize(
                 "F.mean": float(Fm.mean()), "F.max": float(Fm.max())})
     if "h" in r:
         out["h.max"] = float(np.max(r["h"][seg]))
-    out.update(accuracy_summary(r))
-    out.update(chatter_summary(r, seg, f_t if engaged else 0.0))
+    if accuracy:
+        out.update(accuracy_summary(r))
+    if chatter:
+        out.update(chatter_summary(r, seg, f_t if engaged else 0.0))
     out["lines_hz"] = [float(f) for f in lines]
     if spectra:
         out["spectra"] = spec_out

@@ -578,7 +578,18 @@ def accuracy_summary(result) -> dict:
         Deviation of the machined wall (:func:`wall_deviation`, final workpiece).
 
     Empty without ``meta["accuracy"]`` (written by :func:`cascade_tune.cosimulate`).
+    Computed once per result (kept with it; a result is not changed after the run).
     """
+    memo = getattr(result, "__dict__", {})
+    if "_accuracy_summary" not in memo:
+        out = _accuracy_summary(result)
+        if hasattr(result, "__dict__"):
+            memo["_accuracy_summary"] = out
+        return dict(out)
+    return dict(memo["_accuracy_summary"])
+
+
+def _accuracy_summary(result) -> dict:
     acc = result.meta.get("accuracy")
     if not acc or "tcp_x" not in result:
         return {}

@@ -379,8 +379,10 @@ def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shar
         done = [_shared_summary(shared, run_key(e, kv)) for kv in kvs]
         if all(d is not None for d in done):
             return e, done, [None] * len(kvs)
+    # the study reads the spectra only: no accuracy or chatter keys (the cut's, not the line's)
     an = functools.partial(summarize, section=h.section, tol_hz=TOL_HZ,
-                           extra_lines_hz=(paper.MOTOR_RESONANCE_HZ,))
+                           extra_lines_hz=(paper.MOTOR_RESONANCE_HZ,), accuracy=False,
+                           chatter=False)
     res = sweep(e, kv=list(kvs), analyse=an, max_workers=max_workers, executor=executor)
     errors = [None if err is None else f"K_v = {kv:.4g} 1/s: {err.get('type', 'error')}: "
               f"{str(err.get('message', ''))[:120]}" for kv, err in zip(kvs, res.errors,

@@ -549,9 +549,12 @@ def fig9_summary(result, *, section=None, window=None, lines_hz, tol_hz: float) 
     the pulse at the record's tapered edges: a line amplitude that changes with that is not
     fixed by the physics but by where the record was cut, and the change is a numerical
     uncertainty of the line (docs/model.md §6). The envelope itself is the same (taken of the
-    whole record, then cut); only the spectral window moves.
+    whole record, then cut); only the spectral window moves. Without the ``contour.*``,
+    ``wall.*`` and ``chatter.*`` keys (``summarize(accuracy=False, chatter=False)``): no trend
+    of the reproduction reads them (its tool is rigid).
     """
-    s = summarize(result, section=section, window=window, lines_hz=lines_hz, tol_hz=tol_hz)
+    s = summarize(result, section=section, window=window, lines_hz=lines_hz, tol_hz=tol_hz,
+                  accuracy=False, chatter=False)
     t = result.t
     seg = slice(int(np.searchsorted(t, s["t_from"])), int(np.searchsorted(t, s["t_to"])) + 1)
     s.update(raw_lines(result, seg, lines_hz, tol_hz))
@@ -559,7 +562,7 @@ def fig9_summary(result, *, section=None, window=None, lines_hz, tol_hz: float) 
     if f_t > 0:
         t0 = s["t_from"] + 0.5 / f_t
         sh = summarize(result, window=(t0, s["t_to"] + 0.5 * result.dt), lines_hz=lines_hz,
-                       tol_hz=tol_hz, spectra=False)
+                       tol_hz=tol_hz, spectra=False, accuracy=False, chatter=False)
         shifted = {k: v for k, v in sh.items() if "@" in k or k.endswith(".mean")}
         shifted.update(raw_lines(result, slice(int(np.searchsorted(t, t0)), seg.stop),
                                  lines_hz, tol_hz))
