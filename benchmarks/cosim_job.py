@@ -2,6 +2,7 @@
 
     python benchmarks/cosim_job.py paper_2022 [--repeats N] [--engine compiled|shapely]
     python benchmarks/cosim_job.py benchmarks/jobs/slot_arc/slot_arc.toml
+    python benchmarks/cosim_job.py paper_2022 --ab-precut   (A/B: entry pre-cut off / on)
 
 Prints one line: ``job, engine, median wall (s), simulated (s), real-time factor, us per
 co-simulated step, peak RSS (MB)``, then the per-chunk cost of the first and last seconds.
@@ -23,6 +24,8 @@ def main() -> int:
     ap.add_argument("job")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--engine", default=None)
+    ap.add_argument("--ab-precut", action="store_true",
+                    help="alternate runs without and with the entry pre-cut; both medians")
     args = ap.parse_args()
     from cascade_tune.cosim import cosimulate
     from cascade_tune.experiment import load_experiment
@@ -30,6 +33,20 @@ def main() -> int:
     exp = load_experiment(args.job).with_window(warmup=0.0)
     kw = {} if args.engine is None else {"engine": args.engine}
     cosimulate(exp, t_end=exp.t_start + 0.05, **kw)  # compile / load the numba cache
+    if args.ab_precut:
+        walls = {False: [], True: []}
+        for _ in range(max(1, args.repeats)):
+            for pc in (False, True):
+                t0 = time.perf_counter()
+                cosimulate(exp, precut=pc, **kw)
+                walls[pc].append(time.perf_counter() - t0)
+        sim = exp.t_end - exp.t_start
+        for pc, w in walls.items():
+            med = statistics.median(w)
+            print(f"{exp.name}: precut {'on ' if pc else 'off'}: wall {med:.3f} s (min "
+                  f"{min(w):.3f}, max {max(w):.3f}) -> {sim / med:.1f}x real time")
+        print(f"on/off: {statistics.median(walls[True]) / statistics.median(walls[False]):.3f}")
+        return 0
     walls = []
     for _ in range(max(1, args.repeats)):
         t0 = time.perf_counter()

@@ -1,6 +1,9 @@
 """Co-simulation (issue 6): ideal axes reproduce the process alone, fast == reference,
 real axes deviate by micrometres, experiment-file errors."""
 
+import math
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -83,14 +86,57 @@ def test_experiment_errors(tmp_path):
         assert ei.value.key == key and str(p) in str(ei.value)
 
 
-def test_disc_sweep_precut_gives_the_same_chips(exp):
+SLOT_ARC = Path(__file__).resolve().parents[1] / "benchmarks" / "jobs" / "slot_arc" / \
+    "slot_arc.toml"
+
+
+@pytest.mark.parametrize(("job", "engine"), [("paper_2022", "shapely"),
+                                             ("paper_2022", "compiled"),
+                                             (SLOT_ARC, "compiled")])
+def test_disc_sweep_precut_gives_the_same_chips(job, engine):
     """Pre-cutting the entry as one disc sweep (all but the last two revolutions) leaves the
-    surface the window's teeth meet unchanged: same chips, forces and axis motion."""
-    e = exp.with_window(warmup=0.05)
-    kw = dict(t_start=e.t_start, t_end=e.t_start + 0.1)
+    surface the window's teeth meet unchanged: same chips, forces and axis motion. The disc
+    sweep has no feed marks on the walls; a tooth entering along such a wall may see a chip
+    that differs, but only below h_min, where it cuts nothing (the forces are the same)."""
+    e = load_experiment(job).with_window(warmup=0.05)
+    kw = dict(t_start=e.t_start, t_end=e.t_start + 0.1, engine=engine)
     a = cosimulate(e, precut=False, **kw)
     b = cosimulate(e, precut=True, **kw)
     assert (a["h"] > 0).any()
-    np.testing.assert_allclose(b["h"], a["h"], rtol=0, atol=1e-9 * a["h"].max())
+    h_min = e.process.force_law.h_min
+    d = np.abs(b["h"] - a["h"])
+    assert np.all((d <= 1e-9 * a["h"].max()) | (np.maximum(a["h"], b["h"]) < h_min))
     np.testing.assert_allclose(b["x.x_table"], a["x.x_table"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(b["F_x"], a["F_x"], rtol=0, atol=1e-9 * np.abs(a["F_x"]).max())
+
+
+def test_compiled_precut_sweeps_the_capsule_exactly():
+    """The compiled pre-cut's disc sweep along a straight path is the capsule: the removed
+    area equals the capsule's (2 R L + pi R^2); the chords of a circular path stay within
+    CHORD_TOL of the arc (and are as long as it lets); the sweep along a quarter arc removes
+    the annulus sector plus the two half discs at its ends."""
+    from cascade_tune.process import Workpiece
+    from cascade_tune.process._precut import CHORD_TOL, chord_points, sweep_disc
+    from cascade_tune.process.stock import DexelStock, stock_bands
+
+    wp = Workpiece.rectangle(0.1, 0.1, center=(0.0, 0.0), a_p=1e-3)
+    R, L = 0.01, 0.03
+    st = DexelStock(wp, stock_bands(wp), 20e-6)
+    a0 = st.area()
+    x = np.linspace(-0.015, 0.015, 3001)
+    y = 0.2 * x - 0.001
+    assert sweep_disc(*st.kernel_arrays, x, y, np.zeros_like(x), 0, x.size, R, CHORD_TOL)
+    Lc = L * math.hypot(1.0, 0.2)
+    assert a0 - st.area() == pytest.approx(2 * R * Lc + math.pi * R * R, rel=2e-4)
+    rho, phi = 0.03, np.linspace(0.0, 0.5 * math.pi, 20001)
+    xa, ya = rho * np.cos(phi) - 0.02, rho * np.sin(phi) - 0.02
+    k = chord_points(xa, ya, 0, xa.size, CHORD_TOL)
+    assert k[0] == 0 and k[-1] == xa.size - 1 and 2 < k.size < xa.size
+    sag = rho * (1 - np.cos(0.5 * np.diff(phi[k]))).max()
+    assert 0.1 * CHORD_TOL < sag <= 1.01 * CHORD_TOL
+    big = Workpiece.rectangle(0.2, 0.2, center=(0.0, 0.0), a_p=1e-3)
+    st = DexelStock(big, stock_bands(big), 20e-6)
+    a0 = st.area()
+    assert sweep_disc(*st.kernel_arrays, xa, ya, np.zeros_like(xa), 0, xa.size, R, CHORD_TOL)
+    sector = 0.25 * math.pi * ((rho + R) ** 2 - (rho - R) ** 2)
+    assert a0 - st.area() == pytest.approx(sector + math.pi * R * R, rel=2e-4)

@@ -23,7 +23,7 @@ __all__ = ["njit", "cache_dir", "KERNEL_SOURCES"]
 #: Files whose compiled functions call each other (relative to the package).
 KERNEL_SOURCES = ("motor.py", "plant.py", "filters.py", "drive.py", "cosim.py",
                   "process/_kernel.py", "process/_stock.py", "process/forces.py",
-                  "disturbances.py", "process/tool_kernel.py")
+                  "disturbances.py", "process/tool_kernel.py", "process/_precut.py")
 
 
 def cache_dir() -> Path:

@@ -46,6 +46,7 @@ from .errors import ArgumentError, check_choice, check_instance, check_integer
 from .experiment import Experiment, check_run_size
 from .params import GAIN_KEYS
 from .process import MillingProcess, ProcessError, ReferenceProcess, _stock, process_step
+from .process._precut import CHORD_TOL, precut_range, sweep_disc
 from .process._stock import check_step, end_block, stock_step
 from .process.accuracy import path_meta
 from .process.milling import (
@@ -266,12 +267,13 @@ def cosimulate(
         call per step) — slow, for tests. The ideal-axes cut before the warm-up uses the fast
         path in both methods.
     precut : bool
-        Shapely engine: cut the material before the last two spindle revolutions before the
-        co-simulated window in one step, as the disc sweep of the tool along the ideal path
-        (:meth:`MillingProcess.precut`), instead of step by step; the chips of the window
-        are the same (tested). Not used where the spindle stands or a rapid move meets the
-        material (the per-step path then raises the error). The compiled engine cuts every
-        step (it is fast enough).
+        Cut the material before the last two spindle revolutions before the co-simulated
+        window in one step, as the disc sweep of the tool along the ideal path, instead of
+        step by step; the chips of the window are the same (tested). Shapely engine:
+        :meth:`MillingProcess.precut`, not used where the spindle stands or a rapid move
+        meets the material (the per-step path then raises the error). Compiled engine:
+        :mod:`cascade_tune.process._precut`, from the last rapid, stopped spindle or change
+        of Z on (those steps are cut and checked step by step).
     engine : {"compiled", "shapely"}, optional
         The compiled tri-dexel engagement kernel in the same compiled loop as the drives
         (2-D and 2.5-D stock), or the shapely reference engine (2-D stock;
@@ -386,10 +388,25 @@ def cosimulate(
         carry = np.zeros((L, z), dtype=np.int64)
         depth = np.zeros((L, z))
         chunk = N * max(1, COMPILED_CHUNK // N)
+        pre = (precut_range(mode, zr, sp.spindle_speed[:k_end], k_cut, dt) if precut
+               else (0, 0))
         b = 0
         while b < n_all:
+            if pre[1] > pre[0] == b:  # the entry as one disc sweep (process/_precut.py)
+                ka, kb = pre
+                tcp[ka:kb, 0], tcp[ka:kb, 1] = xr_pre[ka:kb], yr_pre[ka:kb]
+                if not sweep_disc(*proc.kernel_arrays, xr_pre, yr_pre, zr, ka, kb,
+                                  float(r_tooth.max()), CHORD_TOL):
+                    raise_status(sp, ka, _stock.ST_OVERFLOW)
+                first[:], last[:], carry[:], depth[:] = -1, -1, 0, 0.0
+                b = kb
+                if progress is not None:
+                    progress(b, n_all)
+                continue
             is_ideal = ideal or b < k_cut
             e = min(n_all, b + chunk, k_cut if b < k_cut else n_all)
+            if b < pre[0]:
+                e = min(e, pre[0])
             xb, yb = (xr_pre, yr_pre) if is_ideal else (xr, yr)
             t0 = time.perf_counter()
             k, status = _cosim_stock_block(
