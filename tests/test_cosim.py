@@ -140,3 +140,31 @@ def test_compiled_precut_sweeps_the_capsule_exactly():
     assert sweep_disc(*st.kernel_arrays, xa, ya, np.zeros_like(xa), 0, xa.size, R, CHORD_TOL)
     sector = 0.25 * math.pi * ((rho + R) ** 2 - (rho - R) ** 2)
     assert a0 - st.area() == pytest.approx(sector + math.pi * R * R, rel=2e-4)
+
+
+def test_compiled_precut_on_a_second_pass_of_a_layered_stock():
+    """2.5-D: the window in the second (deeper) pass; the pre-cut starts after the rapid and
+    the plunge between the passes (they are cut step by step) and sweeps both layers: the same
+    chips and forces as cutting every step; the parts differ only by the feed marks the disc
+    sweep does not leave (the marks' depth f_z^2/(8 R) along the swept path)."""
+    from cascade_tune.process._precut import precut_range
+    from cascade_tune.process.milling import step_modes
+
+    e0 = load_experiment("two_pass")
+    t2 = e0.sections["P2"][0]
+    e = e0.with_window(t_start=t2 + 1.0, t_end=t2 + 1.2)
+    sp, n = e.setpoints, len(e.setpoints)
+    k_cut = round((e.t_start - e.warmup) / e.dt)
+    k_a, k_b = precut_range(step_modes(sp, n), sp.z[:n], sp.spindle_speed[:n], k_cut, e.dt)
+    assert sp.t[k_a] > t2 - 1.0 and k_b - k_a > 1000  # after the plunge of the second pass
+    a, b = cosimulate(e, precut=False), cosimulate(e, precut=True)
+    assert a["h"].max() > 0
+    np.testing.assert_array_equal(b["h"], a["h"])
+    np.testing.assert_array_equal(b["F_x"], a["F_x"])
+    R = 0.5 * e.process.cutter.diameter
+    swept = float(np.sum(np.hypot(np.diff(sp.x[k_a:k_b]), np.diff(sp.y[k_a:k_b]))))
+    v = swept / ((k_b - k_a) * e.dt)
+    f_z = v / (e.process.cutter.teeth * sp.spindle_speed[k_a] / (2 * math.pi))
+    for la, lb in zip(a.workpiece_final, b.workpiece_final, strict=True):
+        diff = la.polygon.symmetric_difference(lb.polygon).area
+        assert 0 < diff <= 2 * swept * f_z ** 2 / (8 * R)  # two walls
