@@ -84,6 +84,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -415,9 +416,10 @@ def _step_averages(cond: CuttingConditions, m: int, sub: int = 64) -> np.ndarray
     return directional_matrix(cond, phi).mean(axis=1)
 
 
-def _fdm_monodromy_radius(ops, C, a, want_mu=False):
-    """Spectral radius (and critical multiplier) of the FDM monodromy matrix for the
-    depths ``a`` (S, P) with the operators ``ops`` of :func:`_fdm_operators` (S speeds)."""
+def _fdm_monodromy(ops, C, a):
+    """Critical Floquet multiplier (largest modulus) of the FDM monodromy matrix for the
+    depths ``a`` (S, P) with the operators ``ops`` of :func:`_fdm_operators` (S speeds), (S, P)
+    complex. :func:`_fdm_monodromy_reference` builds the same matrix step by step."""
     Phi0, W0, W1 = ops
     S, m, n, nq = W0.shape
     P = a.shape[1]
@@ -425,13 +427,13 @@ def _fdm_monodromy_radius(ops, C, a, want_mu=False):
     X = np.zeros((S, P, n, D))
     X[:, :, :, :n] = np.eye(n)
     Q = np.zeros((m, S, P, nq, D))
-    Q[0] = np.einsum("qi,spid->spqd", C, X)
+    Q[0] = C @ X
     Iq = np.eye(nq)
+    Phi0p = Phi0[:, None]  # (S, 1, n, n)
     for k in range(m):
         U1 = a[:, :, None, None] * W1[:, k][:, None]  # (S, P, n, nq)
         U0 = a[:, :, None, None] * W0[:, k][:, None]
-        CX = Q[k]  # C X_k
-        rhs = np.einsum("sij,spjd->spid", Phi0, X) + U0 @ CX
+        rhs = Phi0p @ X + U0 @ Q[k]  # Q[k] = C X_k
         # - U0 q_{k-m}: the delayed block m-k of z_0 (selector)
         c0 = n + (m - k - 1) * nq
         rhs[..., c0:c0 + nq] -= U0
@@ -442,16 +444,43 @@ def _fdm_monodromy_radius(ops, C, a, want_mu=False):
         else:
             rhs -= U1 @ Q[0]
         # (I - U1 C)^-1 = I + U1 (I - C U1)^-1 C  (Woodbury; only nq x nq)
-        CU1 = np.einsum("qi,spir->spqr", C, U1)
-        Crhs = np.einsum("qi,spid->spqd", C, rhs)
-        X = rhs + U1 @ np.linalg.solve(Iq - CU1, Crhs)
+        X = rhs + U1 @ np.linalg.solve(Iq - C @ U1, C @ rhs)
         if k < m - 1:
-            Q[k + 1] = np.einsum("qi,spid->spqd", C, X)
+            Q[k + 1] = C @ X
     Phi = np.concatenate([X] + [Q[j] for j in range(m - 1, -1, -1)], axis=2)  # (S,P,D,D)
     mu = np.linalg.eigvals(Phi)
     i = np.argmax(np.abs(mu), axis=-1)
-    mu_c = np.take_along_axis(mu, i[..., None], -1)[..., 0]
-    return (np.abs(mu_c), mu_c) if want_mu else np.abs(mu_c)
+    return np.take_along_axis(mu, i[..., None], -1)[..., 0]
+
+
+def _fdm_monodromy_reference(A, Bf, C, Hbar, h, a):
+    """The FDM monodromy matrix (module docstring; Ding et al. 2010, eqs. 9-21) of one speed
+    (step ``h``) and one depth ``a``, written out: the product of the ``m`` explicit step
+    matrices ``z_{k+1} = M_k z_k`` on ``z_k = (x_k, q_{k-1}, ..., q_{k-m})``, ``q = C x``.
+    Slow and plain; :func:`_fdm_monodromy` computes the same matrix without forming the
+    ``M_k``. Returns the (D, D) matrix."""
+    from scipy.linalg import expm
+
+    n, nq, m = A.shape[0], C.shape[0], Hbar.shape[0]
+    D = n + nq * m
+    E = expm(np.block([[A * h, np.eye(n) * h, np.zeros((n, n))],
+                       [np.zeros((n, 2 * n)), np.eye(n) * h],
+                       [np.zeros((n, 3 * n))]]))
+    Phi0, Phi1, Phi2 = E[:n, :n], E[:n, n:2 * n], E[:n, 2 * n:] / h
+    Phi = np.eye(D)
+    for k in range(m):
+        Bk = -a * Bf @ Hbar[k]  # B(t) over step k (averaged H: dB_k = 0)
+        F1 = Phi2 @ Bk  # multiplies q_{k+1} - q_{k+1-m}
+        F0 = (Phi1 - Phi2) @ Bk  # multiplies q_k - q_{k-m}
+        L = np.linalg.inv(np.eye(n) - F1 @ C)
+        M = np.zeros((D, D))
+        M[:n, :n] = L @ (Phi0 + F0 @ C)
+        M[:n, n + (m - 1) * nq:] -= L @ F0  # q_{k-m}: the last block of z_k
+        M[:n, n + (m - 2) * nq:n + (m - 1) * nq] -= L @ F1  # q_{k+1-m}
+        M[n:n + nq, :n] = C  # q_k
+        M[n + nq:, n:n + (m - 1) * nq] = np.eye((m - 1) * nq)  # shift the history
+        Phi = M @ Phi
+    return Phi
 
 
 def _chatter_frequency(mu, tau, dyn: MillingDynamics, f_hi: float):
@@ -471,34 +500,143 @@ def _chatter_frequency(mu, tau, dyn: MillingDynamics, f_hi: float):
     return f[np.arange(f.shape[0]), j]
 
 
-#: Least FDM steps per period of the most compliant vibration (``steps`` grows at low
-#: speed, where a tooth period holds many of them): the linear interpolation of the delayed
-#: state converges as ~(1/n)^2; measured on the paper experiment with assumed modes at
-#: 796 rpm (``steps`` 40 / 80 / 160 / 320 = 3.7 / 7.4 / 15 / 30 per vibration period):
-#: a_lim 2.31 / 1.89 / 1.79 / 1.77 mm, i.e. ~2 % at 12.
-SAMPLES_PER_VIBRATION = 12
-#: Most FDM steps per tooth period (the monodromy matrix has ~2 x steps rows).
-MAX_STEPS = 240
+#: Least FDM steps per period of the highest mode within the tooth period (the rule of
+#: :func:`steps_per_speed`).
+SAMPLES_PER_PERIOD = 12
 
 
-def _steps_per_speed(dyn, cond, rpm, steps):
-    """FDM steps per tooth period at each speed (:data:`SAMPLES_PER_VIBRATION`), rounded
-    up to a multiple of 8 so that speeds share batches; and the dominant frequency (Hz)."""
+def highest_frequency(dyn: MillingDynamics) -> float:
+    """The frequency (Hz) whose period sets the FDM step (:func:`steps_per_speed`): the
+    highest tool mode; without tool modes (the feed axes alone) the peak of ``|G|``."""
+    f = dyn.peak_frequencies()
+    if f.size:
+        return float(f.max())
     w = _frequency_grid(dyn)
     G = dyn.frf(w)
-    f_dom = float(w[np.argmax(np.abs(G[:, 0, 0]) + np.abs(G[:, 1, 1]))] / (2 * math.pi))
-    tau = 60.0 / (cond.teeth * rpm)
-    m = np.maximum(steps, np.ceil(SAMPLES_PER_VIBRATION * 1.2 * f_dom * tau))
-    m = np.minimum(8 * np.ceil(m / 8), max(MAX_STEPS, steps)).astype(int)
-    return m, f_dom
+    return float(w[np.argmax(np.abs(G[:, 0, 0]) + np.abs(G[:, 1, 1]))] / (2 * math.pi))
 
 
-def _fdm(dyn, cond, rpm, steps, a_lo, a_max, n_grid, n_refine, chunk):
+def steps_per_speed(dyn: MillingDynamics, cond: CuttingConditions, rpm, steps: int = 40,
+                    samples: float = SAMPLES_PER_PERIOD) -> np.ndarray:
+    """FDM steps per tooth period ``m`` at each speed: ``m = max(steps, ceil(samples f_hi
+    tau))``, ``tau = 60 / (Z n)``, ``f_hi`` = :func:`highest_frequency`, rounded up to a
+    multiple of 8 (speeds share batches). ``samples = 0``: ``steps`` at every speed.
+
+    The first-order FDM interpolates the delayed displacement linearly over a step, an error
+    of order ``(2 pi f h)^2``: at low speed the tooth period spans many periods of the mode,
+    and a fixed ``m`` leaves fewer than a few samples per vibration period. The convergence
+    of this rule is measured in docs/model.md §9 and tested (tests/test_lobes_fdm.py)."""
+    tau = 60.0 / (cond.teeth * np.asarray(rpm, dtype=float))
+    m = np.full(tau.shape, float(steps))
+    if samples > 0:
+        m = np.maximum(m, np.ceil(samples * highest_frequency(dyn) * tau))
+    return (8 * np.ceil(m / 8)).astype(int)
+
+
+def _one_blas_thread():
+    """Context manager: one OpenBLAS thread for the calling thread (``openblas_set_num_threads
+    _local``, OpenBLAS >= 0.3.27), a no-op for other BLAS. The FDM's matrices (~100 x 100)
+    are far too small for a threaded BLAS: on a loaded 2-core machine its thread hand-offs
+    made ``eigvals`` 5-20x slower; the FDM runs its speed batches in parallel instead."""
+    import contextlib
+
+    fns = _openblas_local_setters()
+
+    @contextlib.contextmanager
+    def cm():
+        prev = [f(1) for f in fns]
+        try:
+            yield
+        finally:
+            for f, p in zip(fns, prev, strict=True):
+                f(p)
+
+    return cm()
+
+
+_SETTERS = None
+
+
+def _openblas_local_setters():
+    global _SETTERS
+    if _SETTERS is None:
+        import ctypes
+
+        fns = []
+        try:
+            with open("/proc/self/maps") as fh:
+                paths = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower()
+                                and ln.split()[-1].startswith("/")})
+        except OSError:
+            paths = []
+        for p in paths:
+            try:
+                f = ctypes.CDLL(p).openblas_set_num_threads_local
+            except (OSError, AttributeError):
+                continue
+            f.restype, f.argtypes = ctypes.c_int, [ctypes.c_int]
+            fns.append(f)
+        _SETTERS = fns
+    return _SETTERS
+
+
+def _fdm_limits(ops, C, grid, n_refine):
+    """Limit depth and critical multiplier of a batch of speeds (operators ``ops``): walk up
+    the depth ``grid`` (a speed leaves at its first unstable depth; the deep, strongly
+    unstable cuts are never evaluated), then refine the first crossing of ``rho = 1`` by
+    ``n_refine`` Illinois (modified regula falsi) steps on ``log rho(log a)``."""
+    S = ops[0].shape[0]
+    n_grid = grid.size
+    a_lim = np.full(S, np.inf)
+    mu_lim = np.full(S, np.nan, complex)
+    rho = np.full((S, n_grid), np.nan)
+    mu_g = np.full((S, n_grid), np.nan, complex)
+    first = np.full(S, -1)
+    for j in range(n_grid):
+        act = np.nonzero(first < 0)[0]
+        if act.size == 0:
+            break
+        mu_j = _fdm_monodromy(tuple(o[act] for o in ops), C, np.full((act.size, 1), grid[j]))
+        rho[act, j], mu_g[act, j] = np.abs(mu_j[:, 0]), mu_j[:, 0]
+        first[act[rho[act, j] > 1.0]] = j
+    idx = np.nonzero(first >= 0)[0]
+    if idx.size == 0:
+        return a_lim, mu_lim
+    f_ = first[idx]
+    # bracket [lo, hi] of log(a) and g = log(rho) on both ends; below the grid: a_lo/10
+    lo = np.where(f_ > 0, grid[np.maximum(f_ - 1, 0)], grid[0] / 10.0)
+    hi = grid[f_]
+    g_hi = np.log(rho[idx, f_])
+    mu_hi = mu_g[idx, f_]
+    g_lo = np.where(f_ > 0, np.log(rho[idx, np.maximum(f_ - 1, 0)]), -1.0)
+    ops_f = tuple(o[idx] for o in ops)
+    x_lo, x_hi = np.log(lo), np.log(hi)
+    side = np.zeros(idx.size)
+    for _ in range(n_refine):
+        x = np.where(g_hi - g_lo != 0, x_hi - g_hi * (x_hi - x_lo) / (g_hi - g_lo),
+                     0.5 * (x_lo + x_hi))
+        x = np.clip(x, x_lo + 0.02 * (x_hi - x_lo), x_hi - 0.02 * (x_hi - x_lo))
+        mu = _fdm_monodromy(ops_f, C, np.exp(x)[:, None])[:, 0]
+        g = np.log(np.abs(mu))
+        up = g > 0
+        x_hi, g_hi, mu_hi = np.where(up, x, x_hi), np.where(up, g, g_hi), np.where(up, mu, mu_hi)
+        x_lo, g_lo = np.where(up, x_lo, x), np.where(up, g_lo, g)
+        g_lo = np.where(up & (side > 0), g_lo / 2, g_lo)
+        g_hi = np.where(~up & (side < 0), g_hi / 2, g_hi)
+        side = np.where(up, 1.0, -1.0)
+    a_lim[idx] = np.exp(0.5 * (x_lo + x_hi))
+    mu_lim[idx] = mu_hi
+    return a_lim, mu_lim
+
+
+def _fdm(dyn, cond, rpm, steps, samples, a_lo, a_max, n_grid, n_refine, chunk, workers):
+    from concurrent.futures import ThreadPoolExecutor
+
     A, Bf, C, fit_err = dyn.state_space()
     dirs = [i for i in (0, 1) if np.any(C[i])]
     C, Bf = C[dirs], Bf[:, dirs]
     tau = 60.0 / (cond.teeth * rpm)
-    ms, _ = _steps_per_speed(dyn, cond, rpm, steps)
+    ms = steps_per_speed(dyn, cond, rpm, steps, samples)
     grid = np.geomspace(a_lo, a_max, n_grid)
     a_lim = np.full(rpm.size, np.inf)
     mu_lim = np.full(rpm.size, np.nan, complex)
@@ -507,49 +645,22 @@ def _fdm(dyn, cond, rpm, steps, a_lo, a_max, n_grid, n_refine, chunk):
         members = np.nonzero(ms == m)[0]
         size = max(1, int(chunk * 40 / m))
         groups += [(int(m), members[i:i + size]) for i in range(0, members.size, size)]
-    for m, sel in groups:
-        Hk = _step_averages(cond, m)[:, dirs][:, :, dirs]
-        hs = tau[sel] / m
-        ops = _fdm_operators(A, Bf, C, Hk, hs)
-        # walk up the depth grid; a speed leaves at its first unstable depth (the deep,
-        # strongly unstable cuts are never evaluated: fewer and better-conditioned matrices)
-        rho = np.full((hs.size, n_grid), np.nan)
-        first = np.full(hs.size, -1)
-        for j in range(n_grid):
-            act = np.nonzero(first < 0)[0]
-            if act.size == 0:
-                break
-            r_j = _fdm_monodromy_radius(tuple(o[act] for o in ops), C,
-                                        np.full((act.size, 1), grid[j]))[:, 0]
-            rho[act, j] = r_j
-            first[act[r_j > 1.0]] = j
-        found = first >= 0
-        if not found.any():
-            continue
-        idx = np.nonzero(found)[0]
-        f_ = first[idx]
-        # bracket [lo, hi] of log(a) and g = log(rho) on both ends; below the grid: a_lo/10
-        lo = np.where(f_ > 0, grid[np.maximum(f_ - 1, 0)], grid[0] / 10.0)
-        hi = grid[f_]
-        g_hi = np.log(rho[idx, f_])
-        g_lo = np.where(f_ > 0, np.log(rho[idx, np.maximum(f_ - 1, 0)]), -1.0)
-        ops_f = tuple(o[idx] for o in ops)
-        x_lo, x_hi = np.log(lo), np.log(hi)
-        side = np.zeros(idx.size)
-        for _ in range(n_refine):  # Illinois (modified regula falsi) on log rho(log a)
-            x = np.where(g_hi - g_lo != 0, x_hi - g_hi * (x_hi - x_lo) / (g_hi - g_lo),
-                         0.5 * (x_lo + x_hi))
-            x = np.clip(x, x_lo + 0.02 * (x_hi - x_lo), x_hi - 0.02 * (x_hi - x_lo))
-            g = np.log(_fdm_monodromy_radius(ops_f, C, np.exp(x)[:, None])[:, 0])
-            up = g > 0
-            x_hi, g_hi = np.where(up, x, x_hi), np.where(up, g, g_hi)
-            x_lo, g_lo = np.where(up, x_lo, x), np.where(up, g_lo, g)
-            g_lo = np.where(up & (side > 0), g_lo / 2, g_lo)
-            g_hi = np.where(~up & (side < 0), g_hi / 2, g_hi)
-            side = np.where(up, 1.0, -1.0)
-        _, mu = _fdm_monodromy_radius(ops_f, C, np.exp(x_hi)[:, None], True)
-        a_lim[sel[idx]] = np.exp(0.5 * (x_lo + x_hi))
-        mu_lim[sel[idx]] = mu[:, 0]
+
+    def run(group):
+        m, sel = group
+        with _one_blas_thread():
+            Hk = _step_averages(cond, m)[:, dirs][:, :, dirs]
+            ops = _fdm_operators(A, Bf, C, Hk, tau[sel] / m)
+            return _fdm_limits(ops, C, grid, n_refine)
+
+    workers = min(workers or os.cpu_count() or 1, len(groups))
+    if workers > 1:
+        with ThreadPoolExecutor(workers) as ex:
+            out = list(ex.map(run, groups))
+    else:
+        out = [run(g) for g in groups]
+    for (_, sel), (a_g, mu_g) in zip(groups, out, strict=True):
+        a_lim[sel], mu_lim[sel] = a_g, mu_g
     f_hi = 3.0 * max(float(dyn.peak_frequencies().max(initial=0.0)), 500.0)
     fin = np.isfinite(a_lim)
     chatter = np.full(rpm.size, np.nan)
@@ -615,8 +726,9 @@ def _zoa(dyn, cond, rpm, a_max=np.inf):
 
 
 def lobes(dynamics: MillingDynamics, conditions: CuttingConditions, rpm, method: str = "fdm",
-          *, steps: int = 40, a_max: float | None = None, depth_points: int = 8,
-          refinements: int = 6) -> LobesResult:
+          *, steps: int = 40, samples_per_period: float = SAMPLES_PER_PERIOD,
+          a_max: float | None = None, depth_points: int = 8, refinements: int = 6,
+          workers: int | None = None) -> LobesResult:
     """Stability lobes of a given structure and cut (module docstring).
 
     Parameters
@@ -626,14 +738,18 @@ def lobes(dynamics: MillingDynamics, conditions: CuttingConditions, rpm, method:
     rpm : array of spindle speeds, rev/min (> 0)
     method : {"fdm", "zoa"}
     steps : int
-        Least FDM steps per tooth period ``m`` (Ding et al. 2010 use 40); more at low
-        speed, :data:`SAMPLES_PER_VIBRATION` per period of the most compliant frequency
-        (at most :data:`MAX_STEPS`).
+        Least FDM steps per tooth period ``m`` (the floor; Ding et al. 2010 use 40).
+    samples_per_period : float
+        FDM steps per period of the highest mode within the tooth period (more steps at low
+        speed, :func:`steps_per_speed`); 0: ``steps`` at every speed.
     a_max : float, optional
         Deepest cut examined (m); default 20 x the smallest ZOA limit over ``rpm``.
     depth_points, refinements : int
         FDM depth grid (geometric, ``a_max/200 .. a_max``) and the regula-falsi (Illinois)
         steps on ``log rho(log a)`` that refine the first crossing of ``rho = 1``.
+    workers : int, optional
+        Threads over the FDM's speed batches (default: the CPU count), each with one BLAS
+        thread.
 
     Returns
     -------
@@ -644,6 +760,10 @@ def lobes(dynamics: MillingDynamics, conditions: CuttingConditions, rpm, method:
     if rpm.ndim != 1 or rpm.size == 0 or not np.all(np.isfinite(rpm)) or np.any(rpm <= 0):
         raise ArgumentError("lobes", "rpm", "must be a non-empty 1-D array of speeds > 0")
     steps = check_integer("lobes", "steps", steps, ge=4, le=400)
+    samples_per_period = check_number("lobes", "samples_per_period", samples_per_period, ge=0,
+                                      le=100)
+    if workers is not None:
+        workers = check_integer("lobes", "workers", workers, ge=1)
     if not dynamics.directions:
         raise InputError("stability lobes need a compliance: the tool is rigid and the feed "
                          "axes' compliance is off (give [process.tool_dynamics] modes, or "
@@ -662,8 +782,9 @@ def lobes(dynamics: MillingDynamics, conditions: CuttingConditions, rpm, method:
         kind = np.where(far, "stable", kind)
         err = 0.0
     else:
-        a, f, kind, err = _fdm(dynamics, conditions, rpm, steps, a_max / 200.0, a_max,
-                               depth_points, refinements, chunk=25)
+        a, f, kind, err = _fdm(dynamics, conditions, rpm, steps, samples_per_period,
+                               a_max / 200.0, a_max, depth_points, refinements, chunk=25,
+                               workers=workers)
     return LobesResult(rpm=rpm, a_lim_m=a, chatter_hz=f, method=method, conditions=conditions,
                        axes_compliance=bool(dynamics.axes), kind=np.asarray(kind), a_max=a_max,
                        axes_fit_error=err)
