@@ -502,7 +502,7 @@ def _chatter_frequency(mu, tau, dyn: MillingDynamics, f_hi: float):
 
 #: Least FDM steps per period of the highest mode within the tooth period (the rule of
 #: :func:`steps_per_speed`).
-SAMPLES_PER_PERIOD = 12
+SAMPLES_PER_PERIOD = 24
 
 
 def highest_frequency(dyn: MillingDynamics) -> float:
@@ -759,7 +759,7 @@ def lobes(dynamics: MillingDynamics, conditions: CuttingConditions, rpm, method:
     rpm = np.atleast_1d(np.asarray(rpm, dtype=float))
     if rpm.ndim != 1 or rpm.size == 0 or not np.all(np.isfinite(rpm)) or np.any(rpm <= 0):
         raise ArgumentError("lobes", "rpm", "must be a non-empty 1-D array of speeds > 0")
-    steps = check_integer("lobes", "steps", steps, ge=4, le=400)
+    steps = check_integer("lobes", "steps", steps, ge=4, le=4000)
     samples_per_period = check_number("lobes", "samples_per_period", samples_per_period, ge=0,
                                       le=100)
     if workers is not None:
@@ -929,9 +929,13 @@ def stability_lobes(experiment, rpm, method: str = "fdm", *, axes_compliance: bo
     res = lobes(dyn, cond, rpm, method, **kw)
     op = None
     if cond.rpm is not None and cond.a_p is not None:
-        one = lobes(dyn, cond, np.array([cond.rpm]), method,
-                    **{**kw, "a_max": res.a_max})
-        a_op = float(one.a_lim_m[0])
+        same = np.nonzero(rpm == cond.rpm)[0]
+        if same.size:  # the operating speed is one of the speeds: no second run
+            a_op = float(res.a_lim_m[same[0]])
+        else:
+            one = lobes(dyn, cond, np.array([cond.rpm]), method,
+                        **{**kw, "a_max": res.a_max})
+            a_op = float(one.a_lim_m[0])
         op = {"rpm": cond.rpm, "a_p_m": cond.a_p, "a_lim_m": a_op if np.isfinite(a_op) else None,
               "stable": bool(cond.a_p < a_op)}
     kv_used = kv if kv is not None else float(experiment.axes["x"].gains.kv)
