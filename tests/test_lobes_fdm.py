@@ -83,6 +83,23 @@ def test_fast_monodromy_equals_the_explicit_step_product(dyn, cond):
             assert min(abs(mu[s, p] - ref), abs(mu[s, p] - np.conj(ref))) < 1e-8 * abs(ref)
 
 
+def test_large_monodromy_largest_multipliers_equal_the_full_eigenproblem(monkeypatch):
+    # above DENSE_MAX only the multipliers of largest modulus are computed (Arnoldi)
+    import cascade_tune.lobes as lobes_module
+
+    m = 160  # D = 4 + 2 x 160 = 324 > DENSE_MAX
+    A, Bf, C, Hk = _reduced(TWO_DOF, bench(0.3, "up"), m)
+    h = 60.0 / (2 * np.array([3000.0])) / m
+    ops = _fdm_operators(A, Bf, C, Hk, h)
+    a = np.array([[2e-4, 1e-3, 4e-3]])
+    assert 4 + 2 * m > lobes_module.DENSE_MAX
+    mu = _fdm_monodromy(ops, C, a)
+    monkeypatch.setattr(lobes_module, "DENSE_MAX", 10_000)
+    full = _fdm_monodromy(ops, C, a)
+    assert np.abs(mu) == pytest.approx(np.abs(full), rel=1e-10)
+    assert np.abs(mu.imag) == pytest.approx(np.abs(full.imag), rel=1e-8, abs=1e-12)
+
+
 @pytest.mark.parametrize("dyn, cond, rpm", [
     (ONE_DOF, bench(1.0), 10000.0),           # slotting, Hopf
     (ONE_DOF, bench(0.05), 18166.0),          # low immersion, flip

@@ -48,12 +48,31 @@ the states (their eqs. 9-21)::
 
 (here ``B(t) = -a_p Bf H(t) C``, ``dB_k = B_{k+1} - B_k``; ``Phi_0..3`` from one block
 exponential, Van Loan 1978). The product of the ``m`` step matrices is the monodromy matrix;
-the cut is stable if its spectral radius is below 1 (Floquet). Everything is vectorised over
-speeds and depths (one exponential per speed, batched eigenvalues); the limit depth is the
-first crossing on a geometric depth grid refined by bisection. FDM was chosen over the
-semi-discretization of Insperger & Stépán (2004) because it needs one matrix exponential per
-speed instead of one per step and depth; both converge to the same lobes (Ding et al. 2010,
-Fig. 3-4, on the benchmark below).
+the cut is stable if its spectral radius is below 1 (Floquet).
+
+Steps per tooth period (:func:`steps_per_speed`): ``m = max(steps, ceil(24 f_hi tau))``,
+``f_hi`` the highest tool mode, i.e. at least :data:`SAMPLES_PER_PERIOD` = 24 steps per period
+of the highest mode within the delay, with a floor ``steps`` (default 40, Ding et al.'s value).
+The linear interpolation of the delayed state errs as ``(2 pi f h)^2``; a fixed ``m`` leaves
+too few samples at low speed, where the tooth period spans many mode periods. Criterion:
+doubling ``m`` changes the limit depth by less than 1 %. Measured on the textbook benchmark
+below (``benchmarks/lobes_speed.py --convergence``): slotting at 5 000 rpm (5.5 mode periods
+per tooth period) m = 136 -> 272: -0.62 % (12 samples: -2.1 %, m = 40: -7.0 %); at 25 000
+rpm the floor, m = 40 -> 80: -0.16 % (m = 8 -> 16: -4.5 %); ``paper_2022_tool`` at 796 rpm
+(11.8 periods of 780 Hz) m = 288 -> 568: -0.38 %. The cost grows as ``m`` to ``m^3`` at low
+speed (the monodromy matrix has ``n + n_q m`` rows): one speed of ``paper_2022_tool`` at 796
+rpm takes ~0.7 s at m = 288, ~1.4 s at m = 568.
+
+Implementation: the monodromy matrix is built without forming the step matrices, vectorised
+over the speeds of a batch and over depths (one block exponential per speed; the implicit
+step solved by Woodbury with an ``n_q x n_q`` system; :func:`_fdm_monodromy_reference`
+is the plain product, tested equal). Its critical multiplier comes from LAPACK ``geev`` up to
+:data:`DENSE_MAX` rows, above from the six multipliers of largest modulus (ARPACK). Speed
+batches run in parallel threads with one BLAS thread each. The limit depth is the first
+crossing of ``rho = 1`` on a geometric depth grid refined by Illinois steps on ``log rho(log
+a)``. FDM was chosen over the semi-discretization of Insperger & Stépán (2004) because it
+needs one matrix exponential per speed instead of one per step and depth; both converge to
+the same lobes (tested: within 2 %, measured 0.2-1.2 % at three speeds of the benchmark).
 
 ``"zoa"`` (fast): the zero-order approximation of Altintas & Budak, "Analytical prediction of
 stability lobes in milling", *CIRP Annals* 44 (1995) 357-362: ``H(t)`` replaced by its mean
@@ -448,9 +467,37 @@ def _fdm_monodromy(ops, C, a):
         if k < m - 1:
             Q[k + 1] = C @ X
     Phi = np.concatenate([X] + [Q[j] for j in range(m - 1, -1, -1)], axis=2)  # (S,P,D,D)
-    mu = np.linalg.eigvals(Phi)
-    i = np.argmax(np.abs(mu), axis=-1)
-    return np.take_along_axis(mu, i[..., None], -1)[..., 0]
+    return _critical_multiplier(Phi)
+
+
+#: Largest monodromy matrix whose eigenvalues are computed in full (LAPACK ``geev``); above,
+#: only the six of largest modulus (ARPACK, implicitly restarted Arnoldi). Measured per
+#: matrix (one BLAS thread), full vs ARPACK: 96 rows 2.7 vs 1.9 ms, 288 rows 35 vs 4.2 ms,
+#: 592 rows 100 vs 5-16 ms, 1168 rows 500 vs 16-40 ms; the largest modulus equal to ~1e-14
+#: (tested against the full problem).
+DENSE_MAX = 80
+
+
+def _critical_multiplier(Phi):
+    """Eigenvalue of largest modulus of each matrix of ``Phi`` (..., D, D)."""
+    D = Phi.shape[-1]
+    if D <= DENSE_MAX:
+        mu = np.linalg.eigvals(Phi)
+        i = np.argmax(np.abs(mu), axis=-1)
+        return np.take_along_axis(mu, i[..., None], -1)[..., 0]
+    from scipy.sparse.linalg import ArpackNoConvergence, eigs
+
+    flat = Phi.reshape(-1, D, D)
+    out = np.empty(flat.shape[0], complex)
+    v0 = np.full(D, D ** -0.5)  # fixed start: reproducible
+    for j, M in enumerate(flat):
+        try:
+            w = eigs(M, k=6, which="LM", ncv=min(D - 1, 40), tol=1e-13, v0=v0,
+                     return_eigenvectors=False)
+        except ArpackNoConvergence:
+            w = np.linalg.eigvals(M)
+        out[j] = w[np.argmax(np.abs(w))]
+    return out.reshape(Phi.shape[:-2])
 
 
 def _fdm_monodromy_reference(A, Bf, C, Hbar, h, a):
