@@ -196,3 +196,16 @@ def test_fdm_and_semi_discretization_converge_to_the_same_limit(ae, milling, rpm
     # both within ~1 % of their limit (the doubling test above): the same lobes within 2 %
     assert fdm == pytest.approx(sdm, rel=0.02)
 
+
+
+def test_cli_fdm_json_reports_the_steps_of_the_rule(capsys):
+    import json
+
+    from cascade_tune.cli import main
+
+    assert main(["lobes", "paper_2022_tool", "--rpm", "2000:3000:2", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["method"] == "fdm" and all(a is not None and a > 0 for a in d["a_lim_m"])
+    # Z = 5, the highest tool mode 780 Hz: m >= 24 x 780 Hz x 60 / (5 n)
+    tau = 60.0 / (5 * np.array(d["rpm"]))
+    assert np.all(np.array(d["fdm_steps"]) >= SAMPLES_PER_PERIOD * 780.0 * tau)

@@ -358,6 +358,8 @@ class LobesResult:
         Relative error of the reduced axes' state space (FDM with axes), 0 otherwise.
     operating_point : dict or None
         ``{"rpm", "a_p_m", "a_lim_m", "stable"}`` of the experiment's own cut.
+    steps : (n,) int array or None
+        FDM steps per tooth period at each speed (:func:`steps_per_speed`); None for ZOA.
     """
 
     rpm: np.ndarray
@@ -371,6 +373,7 @@ class LobesResult:
     axes_fit_error: float = 0.0
     operating_point: dict | None = None
     kv: float | None = None
+    steps: np.ndarray | None = None
 
     def __repr__(self) -> str:
         i = int(np.nanargmin(self.a_lim_m))
@@ -393,6 +396,7 @@ class LobesResult:
                 "chatter_hz": lst(self.chatter_hz), "method": self.method,
                 "kind": [str(k) for k in self.kind], "axes_compliance": self.axes_compliance,
                 "kv": self.kv, "a_max_m": self.a_max, "axes_fit_error": self.axes_fit_error,
+                "fdm_steps": None if self.steps is None else [int(m) for m in self.steps],
                 "conditions": {"teeth": c.teeth, "K_t": c.K_t, "K_r": c.K_r,
                                "phi_st_deg": math.degrees(c.phi_st),
                                "phi_ex_deg": math.degrees(c.phi_ex), "milling": c.milling,
@@ -714,7 +718,7 @@ def _fdm(dyn, cond, rpm, steps, samples, a_lo, a_max, n_grid, n_refine, chunk, w
     chatter[fin] = _chatter_frequency(mu_lim[fin], tau[fin], dyn, f_hi)
     kind = np.where(~fin, "stable", np.where((np.abs(mu_lim.imag) < 1e-6 * np.abs(mu_lim))
                                              & (mu_lim.real < 0), "flip", "hopf"))
-    return a_lim, chatter, kind, fit_err
+    return a_lim, chatter, kind, fit_err, ms
 
 
 def _frequency_grid(dyn: MillingDynamics) -> np.ndarray:
@@ -827,14 +831,14 @@ def lobes(dynamics: MillingDynamics, conditions: CuttingConditions, rpm, method:
         far = a > a_max
         a, f = np.where(far, np.inf, a), np.where(far, np.nan, f)
         kind = np.where(far, "stable", kind)
-        err = 0.0
+        err, ms = 0.0, None
     else:
-        a, f, kind, err = _fdm(dynamics, conditions, rpm, steps, samples_per_period,
+        a, f, kind, err, ms = _fdm(dynamics, conditions, rpm, steps, samples_per_period,
                                a_max / 200.0, a_max, depth_points, refinements, chunk=25,
                                workers=workers)
     return LobesResult(rpm=rpm, a_lim_m=a, chatter_hz=f, method=method, conditions=conditions,
                        axes_compliance=bool(dynamics.axes), kind=np.asarray(kind), a_max=a_max,
-                       axes_fit_error=err)
+                       axes_fit_error=err, steps=ms)
 
 
 # --------------------------------------------------------------------- from an experiment

@@ -42,7 +42,8 @@ def add_parser(p) -> None:
     p.add_argument("--milling", choices=("down", "up"), default=None,
                    help="override up/down milling (with --immersion)")
     p.add_argument("--steps", type=count, default=40, metavar="M",
-                   help="FDM steps per tooth period (default 40)")
+                   help="least FDM steps per tooth period (default 40); more at low speed: "
+                   "24 per period of the highest tool mode (docs/model.md §9)")
     p.add_argument("--out", default=None, metavar="DIR", help="write lobes.png, lobes.json")
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
 
