@@ -14,6 +14,10 @@ the CPU time plus the waiting for the cores. Medians of ``--repeat`` runs, the m
 alternated inside each repeat.
 
     nice -n 10 python benchmarks/lobes_speed.py [--repeat 3] [--speeds 200] [--case NAME]
+                                                [--samples S]
+
+``--samples S``: FDM steps per period of the highest mode instead of the default rule (14.4
+is the previous implementation's rule, 12 x 1.2, for a like-for-like time).
 
 ``--convergence``: instead, the FDM limit depth at a low (5 000 rpm) and a high (25 000 rpm)
 speed of each case with the steps rule of :func:`cascade_tune.lobes.steps_per_speed`
@@ -106,7 +110,8 @@ def main() -> None:
         for _ in range(args.repeat):
             for method in ("zoa", "fdm"):
                 t0, c0 = time.perf_counter(), time.process_time()
-                res[method] = lobes(dyn, cond, rpm, method, a_max=a_max)
+                kw = {} if args.samples is None else {"samples_per_period": args.samples[0]}
+                res[method] = lobes(dyn, cond, rpm, method, a_max=a_max, **kw)
                 wall[method].append(time.perf_counter() - t0)
                 cpu[method].append(time.process_time() - c0)
         for method in ("zoa", "fdm"):
