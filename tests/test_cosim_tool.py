@@ -51,9 +51,10 @@ def limit(exp):
 
 
 def test_fast_path_equals_reference_path_with_the_tool(exp, limit):
+    """The shapely engine's window/batch path against its literal per-step path."""
     e = variant(exp.with_window(warmup=0.02), limit[0])
     kw = dict(t_start=e.t_start, t_end=e.t_start + 0.04)
-    fast = cosimulate(e, **kw)
+    fast = cosimulate(e, engine="shapely", **kw)
     ref = cosimulate(e, method="reference", **kw)
     assert np.std(fast["tool_dx"]) > 0.1e-6  # the tool vibrates
     for k in ("x.x_table", "tool_dx", "tool_dy", "tcp_x", "h", "F_x", "F_y"):
@@ -116,25 +117,105 @@ def test_dynamic_chip_thickness_emerges_from_the_geometry(exp, limit):
     assert np.sqrt(np.mean((dh[sel] - h_now[sel]) ** 2)) > rms
 
 
-def test_chatter_below_and_above_the_limit(exp, limit):
-    """0.6 x the lobes' limit depth: no chatter; 1.5 x: chatter near the tool's mode and the
-    lobes' chatter frequency (the feed axes in the loop, 0.3 s)."""
-    a_lim, f_c = limit
+ENGINES = ("compiled", "shapely")
+
+
+@pytest.fixture(scope="module")
+def chatter_runs(exp, limit):
+    """0.6 x and 1.5 x the lobes' limit depth, 0.3 s with the feed axes, on both engines:
+    ``{(factor, engine): (ChatterResult, summary, result)}``."""
     out = {}
     for fac in (0.6, 1.5):
-        e = variant(exp, fac * a_lim)
-        r = cosimulate(e, t_start=e.t_start, t_end=e.t_start + 0.3)
-        out[fac] = (chatter_of(r), summarize(r, section=None), r)
-    c, s, r = out[0.6]
+        e = variant(exp, fac * limit[0])
+        for engine in ENGINES:
+            r = cosimulate(e, t_start=e.t_start, t_end=e.t_start + 0.3, engine=engine)
+            assert r.meta["engine"] == engine
+            out[fac, engine] = (chatter_of(r), summarize(r, section=None), r)
+    return out
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_chatter_below_and_above_the_limit(chatter_runs, limit, engine):
+    """0.6 x the lobes' limit depth: no chatter; 1.5 x: chatter near the tool's mode and the
+    lobes' chatter frequency (the feed axes in the loop, 0.3 s), on both engines."""
+    f_c = limit[1]
+    c, s, r = chatter_runs[0.6, engine]
     assert not c.detected and not s["chatter.detected"] and s["chatter.frequency_hz"] is None
     assert r.meta["window_retries"] == 0
-    c, s, r = out[1.5]
+    c, s, r = chatter_runs[1.5, engine]
     assert c.detected and s["chatter.detected"]
     assert abs(s["chatter.frequency_hz"] - MODE.f_hz) < 0.05 * MODE.f_hz
     assert abs(s["chatter.frequency_hz"] - f_c) < 0.02 * f_c
-    # the vibration left the window margin: the blocks were redone and it is reported
-    assert r.meta["window_retries"] > 0
-    assert out[1.5][0].ratio > 10 * out[0.6][0].ratio
+    if engine == "shapely":  # the vibration left the window margin: blocks redone, reported
+        assert r.meta["window_retries"] > 0
+    assert chatter_runs[1.5, engine][0].ratio > 10 * chatter_runs[0.6, engine][0].ratio
+
+
+def _vibration_rms(r):
+    """RMS of the TCP vibration relative to the workpiece (tcp - ref, mean removed, X and Y)."""
+    a = r.analysed
+    u = [r[f"tcp_{d}"][a] - r[f"{d}_ref"][a] for d in ("x", "y")]
+    return float(np.sqrt(np.mean(np.concatenate([v - v.mean() for v in u]) ** 2)))
+
+
+def test_saturated_chatter_is_the_same_on_both_engines(chatter_runs):
+    """In saturated chatter the phase of the vibration is not reproducible sample by sample
+    (a small difference in the surface grows), but its amplitude is set by the tool leaving
+    the cut: the vibration RMS, the mean force and the chip RMS of the compiled engine within
+    5 % of the shapely engine's (measured: 1.0 %, 0.2 %, 0.6 %), the chatter frequency within
+    the resolution of its spectrum. A rigid tool on the compiled engine would be far off (its
+    vibration is the table's alone: checked against the 0.6 x run, which vibrates 20x less)."""
+    c, s = (chatter_runs[1.5, e][2] for e in ENGINES)
+    a = c.analysed
+    fc, fs = (chatter_runs[1.5, e][0].frequency_hz for e in ENGINES)
+    df = 1.0 / (c.t[a][-1] - c.t[a][0])  # the spectrum's bin (of the second half: 2 df)
+    assert abs(fc - fs) < 2 * df
+    vc, vs = _vibration_rms(c), _vibration_rms(s)
+    assert abs(vc / vs - 1) < 0.05
+    assert _vibration_rms(chatter_runs[0.6, "compiled"][2]) < 0.1 * vs
+    Fc, Fs = (np.mean(np.hypot(r["F_x"][a], r["F_y"][a])) for r in (c, s))
+    assert abs(Fc / Fs - 1) < 0.05
+    hc, hs = (np.sqrt(np.mean(r["h"][a][r["h"][a] > 0] ** 2)) for r in (c, s))
+    assert abs(hc / hs - 1) < 0.05
+
+
+def test_compiled_engine_carries_the_modes_like_the_shapely_one(exp, limit):
+    """Below the limit the two engines run the same vibration sample by sample: the tool
+    deflection within 1 % of its RMS, the chip within 10 % of its dynamic part (the chip of
+    the vibrating tool minus that of a rigid one). A compiled engine that ignored the modes
+    (the rigid run) fails the chip check by construction (its difference is the whole dynamic
+    chip) and the deflection check (it has none)."""
+    e0 = exp.with_window(warmup=0.02)
+    e = variant(e0, 0.6 * limit[0])
+    kw = dict(t_start=e.t_start, t_end=e.t_start + 0.1)
+    comp = cosimulate(e, engine="compiled", **kw)
+    shp = cosimulate(e, engine="shapely", **kw)
+    rig = cosimulate(variant(e0, 0.6 * limit[0], cst.ToolDynamics()), engine="compiled", **kw)
+    a = comp.analysed
+
+    def rms(v):
+        return float(np.sqrt(np.mean(v**2)))
+
+    dyn = rms(shp["h"][a] - rig["h"][a])
+    assert dyn > 0.05e-6  # the regenerative chip is there
+    for r, agrees in ((comp, True), (rig, False)):
+        assert (rms(r["h"][a] - shp["h"][a]) <= 0.1 * dyn) is agrees
+        for d in ("x", "y"):
+            u = r.signals.get(f"tool_d{d}", np.zeros_like(r.t))[a]
+            ok = rms(u - shp[f"tool_d{d}"][a]) <= 0.01 * rms(shp[f"tool_d{d}"][a])
+            assert ok is agrees
+
+
+def test_engine_selection_with_tool_modes(exp, limit):
+    """A tool with modes runs on the compiled engine by default and on request; the shapely
+    engine on request and with ``method="reference"``."""
+    e = variant(exp.with_window(warmup=0.0), limit[0])
+    kw = dict(t_start=e.t_start, t_end=e.t_start + 0.005)
+    for kwargs, engine in (({}, "compiled"), ({"engine": "compiled"}, "compiled"),
+                           ({"engine": "shapely"}, "shapely"),
+                           ({"method": "reference"}, "shapely")):
+        r = cosimulate(e, **kwargs, **kw)
+        assert r.meta["engine"] == engine and "tool_dx" in r.signals
 
 
 def test_simulate_json_reports_chatter_from_an_experiment_file(tmp_path, capsys, limit):

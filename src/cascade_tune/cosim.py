@@ -22,10 +22,11 @@ Material is removed in blocks shorter than one tooth pitch (docs/model.md §5.2)
 step ``k`` is bounded by the surface the *previous* tooth left, which is removed at the
 latest one block later, so the result equals the per-step removal (tested). With the compiled
 engine (default) the whole run is one compiled loop (in chunks for progress): the drives, the
-tri-dexel stock's chips and forces and, at block ends, its material removal; the process sees
-the TCP relative to the workpiece of each step and the set-point Z. The shapely reference
-engine (``engine="shapely"``) runs blocks of steps in one compiled loop and returns to Python
-and shapely once per block.
+tool modes, the tri-dexel stock's chips and forces and, at block ends, its material removal;
+the process sees the TCP relative to the workpiece of each step and the set-point Z. The
+shapely reference engine (``engine="shapely"``) runs blocks of steps in one compiled loop and
+returns to Python and shapely once per block. Both loops share steps 1 and 3 (``_tcp_at``,
+``_advance``) and differ in the process step and in where the material is removed.
 
 With ``ideal=True`` the axes are rigid and ideal (TCP = set-point + tool deflection); with a
 rigid tool that reproduces :func:`cascade_tune.process.simulate_process`.
@@ -70,13 +71,53 @@ from .results import SimResult, SimulationDiverged
 __all__ = ["cosimulate", "CosimResult"]
 
 
+@njit(cache=True, inline="always")
+def _tcp_at(ideal, x_set, y_set, xX, cpX, NX, xY, cpY, NY, tq, tp, defl_row):
+    """Step 1 of the module docstring, shared by both engines' loops: the TCP relative to the
+    workpiece, the table positions (the set-points with ``ideal``) plus the tool deflection
+    (recorded in ``defl_row``; none for a rigid tool)."""
+    if ideal:
+        tx = x_set
+        ty = y_set
+    else:
+        tx = cpX[CP_r] * xX[2 + NX - 1]
+        ty = cpY[CP_r] * xY[2 + NY - 1]
+    if tp.shape[0]:  # TCP = table + tool deflection
+        dx, dy = tool_deflection(tq, tp)
+        tx += dx
+        ty += dy
+        defl_row[0] = dx
+        defl_row[1] = dy
+    return tx, ty
+
+
+@njit(cache=True)
+def _advance(k, ideal, fx, fy, tq, tp,
+             xX, csX, xrk, vxrk, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recXk,
+             xY, csY, yrk, vyrk, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recYk):
+    """Step 3 of the module docstring, shared by both engines' loops: the tool modes by their
+    exact ZOH step and both axes by one step, the force ``(fx, fy)`` on the tool held.
+    Returns 0, or 2 / 3 if the X / Y axis diverged."""
+    if tp.shape[0]:
+        tool_advance(tq, tp, fx, fy)
+    if not ideal:
+        if axis_step(k, xX, csX, xrk, vxrk, fx, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX,
+                     recXk):
+            return 2
+        if axis_step(k, xY, csY, yrk, vyrk, fy, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY,
+                     recYk):
+            return 3
+    return 0
+
+
 @njit(cache=True)
 def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, fscale, ideal,
                  xX, csX, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX,
                  xY, csY, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY,
                  seg, bin_ptr, bin_seg, core, wpar, phi0, r_tooth, coef, a_p,
                  H, FT, F, tcp, touched, tq, tp, defl):
-    """``n`` coupled steps from global step ``k0``; returns (steps done, status).
+    """``n`` coupled steps from global step ``k0`` against the shapely engine's window;
+    returns (steps done, status).
 
     ``tq, tp``: the tool-tip modes (:mod:`cascade_tune.process.tool_kernel`; none: rigid),
     ``defl`` their deflection per step (output, m).
@@ -87,18 +128,7 @@ def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, fscale, ideal,
     NX = JX.shape[0]
     NY = JY.shape[0]
     for i in range(n):
-        if ideal:
-            tx = xr[i]
-            ty = yr[i]
-        else:
-            tx = cpX[CP_r] * xX[2 + NX - 1]
-            ty = cpY[CP_r] * xY[2 + NY - 1]
-        if tp.shape[0]:  # TCP = table + tool deflection
-            dx, dy = tool_deflection(tq, tp)
-            tx += dx
-            ty += dy
-            defl[i, 0] = dx
-            defl[i, 1] = dy
+        tx, ty = _tcp_at(ideal, xr[i], yr[i], xX, cpX, NX, xY, cpY, NY, tq, tp, defl[i])
         tcp[i, 0] = tx
         tcp[i, 1] = ty
         fx, fy = process_step(tx, ty, psi[i], spin[i], seg, bin_ptr, bin_seg, core, wpar,
@@ -109,15 +139,11 @@ def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, fscale, ideal,
         fy *= fscale[i]
         F[i, 0] = fx
         F[i, 1] = fy
-        if tp.shape[0]:  # the modes, by the force on the tool held over the step
-            tool_advance(tq, tp, fx, fy)
-        if not ideal:
-            if axis_step(k0 + i, xX, csX, xr[i], vxr[i], fx, pkX, JX, kX, dX, PhiX,
-                         G0X, G1X, cpX, wX, recX[i]):
-                return i, 2
-            if axis_step(k0 + i, xY, csY, yr[i], vyr[i], fy, pkY, JY, kY, dY, PhiY,
-                         G0Y, G1Y, cpY, wY, recY[i]):
-                return i, 3
+        st = _advance(k0 + i, ideal, fx, fy, tq, tp,
+                      xX, csX, xr[i], vxr[i], pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX[i],
+                      xY, csY, yr[i], vyr[i], pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY[i])
+        if st != 0:
+            return i, st
     return n, 0
 
 
@@ -126,13 +152,15 @@ def _cosim_stock_block(k0, k1, nblock, xr, vxr, yr, vyr, zr, psi, spin, mode, fs
                        xX, csX, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX,
                        xY, csY, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY,
                        iv, cnt, gp, zb, zt, ap_fixed, phi0, r_tooth, coef,
-                       H, FT, F, tcp, first, last, carry, depth):
+                       H, FT, F, tcp, first, last, carry, depth, tq, tp, defl, split):
     """Coupled steps ``k0 .. k1 - 1`` against the compiled stock (global arrays, material
     removed every ``nblock`` samples counted from 0 and at ``k1``); returns (step reached,
     status): 0 ok, 2 / 3 the X / Y axis diverged, else a :mod:`~.process._stock` status.
 
-    The process sees the TCP relative to the workpiece of each step (here the table
-    positions, or the set-points with ``ideal``) and the set-point Z."""
+    The process sees the TCP relative to the workpiece of each step (the table positions, or
+    the set-points with ``ideal``, plus the deflection of the tool modes ``tq, tp``, recorded
+    in ``defl``) and the set-point Z. ``split``: removal chunk of a vibrating tool
+    (:func:`~.process._stock.end_block`; 0: rigid)."""
     NX = JX.shape[0]
     NY = JY.shape[0]
     r_max = 0.0
@@ -140,12 +168,7 @@ def _cosim_stock_block(k0, k1, nblock, xr, vxr, yr, vyr, zr, psi, spin, mode, fs
         r_max = max(r_max, r_tooth[j])
     kb = k0
     for k in range(k0, k1):
-        if ideal:
-            tx = xr[k]
-            ty = yr[k]
-        else:
-            tx = cpX[CP_r] * xX[2 + NX - 1]
-            ty = cpY[CP_r] * xY[2 + NY - 1]
+        tx, ty = _tcp_at(ideal, xr[k], yr[k], xX, cpX, NX, xY, cpY, NY, tq, tp, defl[k])
         tcp[k, 0] = tx
         tcp[k, 1] = ty
         fx, fy, fl = stock_step(k, tx, ty, zr[k], psi[k], spin[k], iv, cnt, gp, zb, zt,
@@ -159,16 +182,14 @@ def _cosim_stock_block(k0, k1, nblock, xr, vxr, yr, vyr, zr, psi, spin, mode, fs
         fy *= fscale[k]
         F[k, 0] = fx
         F[k, 1] = fy
-        if not ideal:
-            if axis_step(k, xX, csX, xr[k], vxr[k], fx, pkX, JX, kX, dX, PhiX,
-                         G0X, G1X, cpX, wX, recX[k]):
-                return k, 2
-            if axis_step(k, xY, csY, yr[k], vyr[k], fy, pkY, JY, kY, dY, PhiY,
-                         G0Y, G1Y, cpY, wY, recY[k]):
-                return k, 3
+        st = _advance(k, ideal, fx, fy, tq, tp,
+                      xX, csX, xr[k], vxr[k], pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX[k],
+                      xY, csY, yr[k], vyr[k], pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY[k])
+        if st != 0:
+            return k, st
         if (k + 1) % nblock == 0 or k + 1 == k1:
             if not end_block(iv, cnt, gp, tcp[:, 0], tcp[:, 1], psi, kb, k + 1, phi0,
-                             r_tooth, first, last, carry, depth):
+                             r_tooth, first, last, carry, depth, split):
                 return k, _stock.ST_OVERFLOW
             kb = k + 1
     return k1, 0
@@ -275,10 +296,9 @@ def cosimulate(
     engine : {"compiled", "shapely"}, optional
         The compiled tri-dexel engagement kernel in the same compiled loop as the drives
         (2-D and 2.5-D stock), or the shapely reference engine (2-D stock;
-        ``method="reference"`` implies it). Default (``None``): the compiled engine, except
-        for a tool with modes (``[process.tool_dynamics]``), which the compiled engine does not
-        carry yet: that run takes the shapely engine (``meta["engine"]`` says which ran), and
-        asking for ``engine="compiled"`` with tool modes is an error.
+        ``method="reference"`` implies it). Both carry the tool-tip modes
+        (``[process.tool_dynamics]``, docs/model.md §11). Default (``None``): the compiled
+        engine (``meta["engine"]`` says which ran).
     resolution : float
         Dexel spacing of the compiled engine, m.
 
@@ -312,13 +332,8 @@ def cosimulate(
     sp = exp.setpoints
     dt = exp.dt
     proc_setup = exp.process
-    vibrating_tool = not exp.tool_dynamics.is_rigid
-    if engine == "compiled" and vibrating_tool:
-        raise ArgumentError(fn, "engine", "the compiled engine does not carry tool modes "
-                            "([process.tool_dynamics]) yet; use engine='shapely' (the default "
-                            "for a tool with modes)")
     if engine is None:
-        engine = "shapely" if vibrating_tool else "compiled"
+        engine = "compiled"
     compiled = engine == "compiled" and method == "fast"
     if compiled:
         kienzle, a_p = _check_inputs(fn, proc_setup.workpiece, proc_setup.cutter,
@@ -385,6 +400,7 @@ def cosimulate(
         last = np.full((L, z), -1, dtype=np.int64)
         carry = np.zeros((L, z), dtype=np.int64)
         depth = np.zeros((L, z))
+        split = chunk or 0  # removal chunk of a vibrating tool (0: rigid)
         chunk = N * max(1, COMPILED_CHUNK // N)
         b = 0
         while b < n_all:
@@ -395,11 +411,12 @@ def cosimulate(
             k, status = _cosim_stock_block(
                 b, e, N, xb, vxr, yb, vyr, zr, psi, spin, mode, fscale, is_ideal,
                 *AX, *AY, *proc.kernel_arrays, phi0, r_tooth, coef, H, FT, F, tcp,
-                first, last, carry, depth)
+                first, last, carry, depth, tk.tq, tk.tp, defl, split)
             if status in (2, 3):
                 name = "x" if status == 2 else "y"
                 partial = _assemble(exp, dms, sp, k_cut, k, AX, AY, H, FT, F, tcp, proc,
-                                    ideal, N, block_secs, complete=False)
+                                    ideal, N, block_secs, complete=False,
+                                    defl=defl if tk.n_modes else None)
                 raise SimulationDiverged(k * dt, dms[name].state_dict(),
                                          f"axis {name} left the physical range", partial)
             raise_status(sp, k, status, tcp[:, 0], tcp[:, 1])

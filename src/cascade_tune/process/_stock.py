@@ -43,6 +43,7 @@ import numpy as np
 from .._jit import njit
 from ._kernel import convex_hull
 from .forces import kienzle_tooth_force
+from .tool_kernel import tip_path_convex
 
 __all__ = ["stock_step", "remove_fan", "disc_has_material", "point_in_material",
            "line_intervals", "end_block", "run_process", "GP_SIZE",
@@ -526,7 +527,8 @@ def remove_fan(iv, cnt, gp, lay, x, y, psi, k0, k1, phi0_j, r_j, depth):
 
 
 @njit(cache=True)
-def end_block(iv, cnt, gp, x, y, psi, kb, ke, phi0, r_tooth, first, last, carry, depth):
+def end_block(iv, cnt, gp, x, y, psi, kb, ke, phi0, r_tooth, first, last, carry, depth,
+              split=0):
     """Remove the sweeps of a finished block of samples ``kb .. ke - 1``.
 
     ``first[l, j]`` / ``last[l, j]`` are the first and last samples of the block where tooth
@@ -537,6 +539,11 @@ def end_block(iv, cnt, gp, x, y, psi, kb, ke, phi0, r_tooth, first, last, carry,
     sample, the next block starts with that tooth engaged (``carry``), so the step across the
     block border is swept too. Resets the arrays for the next block. Returns False on
     capacity overflow.
+
+    ``split > 0`` (a vibrating tool, docs/model.md §11.2): a tooth whose edge-tip path over
+    its range is not convex (:func:`~.tool_kernel.tip_path_convex`) has its sweep removed in
+    chunks of ``split`` steps (consecutive chunks share a sample), so that the hull does not
+    fill the troughs of the vibration.
     """
     nlay = first.shape[0]
     z = first.shape[1]
@@ -555,7 +562,14 @@ def end_block(iv, cnt, gp, x, y, psi, kb, ke, phi0, r_tooth, first, last, carry,
             # marks behind an air gap along grazing rays (remnants that piled up on the lines
             # of a 10-pass program); kept for depth[] >= r_j, which a plunge-free cut reaches
             dep = max(DEPTH_MARGIN * depth[lay, j] + 2.0 * s, r_tooth[j])
-            if not remove_fan(iv, cnt, gp, lay, x, y, psi, k0, k1, phi0[j], r_tooth[j], dep):
+            if split > 0 and k1 - k0 > split and not tip_path_convex(x, y, psi, k0, k1,
+                                                                     phi0[j], r_tooth[j]):
+                for a in range(k0, k1, split):
+                    if not remove_fan(iv, cnt, gp, lay, x, y, psi, a, min(a + split, k1),
+                                      phi0[j], r_tooth[j], dep):
+                        ok = False
+            elif not remove_fan(iv, cnt, gp, lay, x, y, psi, k0, k1, phi0[j], r_tooth[j],
+                                dep):
                 ok = False
             carry[lay, j] = 1 if lst >= ke - 1 else 0
     for lay in range(nlay):

@@ -44,7 +44,8 @@ from .._jit import njit
 from .tool_dynamics import DIRECTIONS, ToolDynamics
 
 __all__ = ["ToolKernel", "tool_kernel", "modal_zoh", "tool_deflection", "tool_advance",
-           "removal_chunk", "tip_paths_convex", "TP_SIZE", "CHUNK_STEPS_PER_PERIOD"]
+           "removal_chunk", "tip_paths_convex", "tip_path_convex", "TP_SIZE",
+           "CHUNK_STEPS_PER_PERIOD"]
 
 #: Columns of the packed per-mode parameters ``tp``.
 TP_SIZE = 7
@@ -153,15 +154,48 @@ def tip_paths_convex(x, y, psi, phi0, r_tooth) -> bool:
     Tooth ``j``'s tip is ``(x, y) + r_j (cos, sin)(psi + phi0_j)``; its polyline is convex
     when the cross product of consecutive segments has the sign of the rotation at every
     sample. Then the convex hull of a block's tips (the fast path's sweep) is the union of the
-    per-step sweeps, and the removal need not be split (docs/model.md §11.2).
+    per-step sweeps, and the removal need not be split (docs/model.md §11.2). Every tooth by
+    :func:`tip_path_convex` (the compiled engine's test of one tooth).
     """
-    x, y, psi = (np.asarray(v, dtype=float) for v in (x, y, psi))
-    if x.size < 3:
+    x, y, psi = (np.ascontiguousarray(v, dtype=np.float64) for v in (x, y, psi))
+    phi0 = np.asarray(phi0, dtype=np.float64)
+    r_tooth = np.asarray(r_tooth, dtype=np.float64)
+    return all(tip_path_convex(x, y, psi, 0, x.size - 1, float(phi0[j]), float(r_tooth[j]))
+               for j in range(phi0.size))
+
+
+@njit(cache=True)
+def tip_path_convex(x, y, psi, k0, k1, phi0_j, r_j):
+    """Is the edge-tip path of one tooth over the samples ``k0 .. k1`` (inclusive) convex?
+
+    The tip is ``(x, y) + r_j (cos, sin)(psi + phi0_j)``; convex: the cross product of every
+    two consecutive segments has the sign of the rotation ``psi[k1] - psi[k0]`` (fewer than
+    three samples: convex; no rotation: not).
+    """
+    if k1 - k0 < 2:
         return True
-    th = psi[None, :] + np.asarray(phi0, dtype=float)[:, None]
-    r = np.asarray(r_tooth, dtype=float)[:, None]
-    ex, ey = x[None, :] + r * np.cos(th), y[None, :] + r * np.sin(th)
-    dx, dy = np.diff(ex, axis=1), np.diff(ey, axis=1)
-    cross = dx[:, :-1] * dy[:, 1:] - dy[:, :-1] * dx[:, 1:]
-    s = np.sign(psi[-1] - psi[0])
-    return bool(s != 0 and np.all(s * cross > 0))
+    s = psi[k1] - psi[k0]
+    if s == 0.0:
+        return False
+    sg = 1.0 if s > 0.0 else -1.0
+    th = psi[k0] + phi0_j
+    ex0 = x[k0] + r_j * math.cos(th)
+    ey0 = y[k0] + r_j * math.sin(th)
+    th = psi[k0 + 1] + phi0_j
+    ex1 = x[k0 + 1] + r_j * math.cos(th)
+    ey1 = y[k0 + 1] + r_j * math.sin(th)
+    dx0 = ex1 - ex0
+    dy0 = ey1 - ey0
+    for k in range(k0 + 2, k1 + 1):
+        th = psi[k] + phi0_j
+        ex2 = x[k] + r_j * math.cos(th)
+        ey2 = y[k] + r_j * math.sin(th)
+        dx1 = ex2 - ex1
+        dy1 = ey2 - ey1
+        if not sg * (dx0 * dy1 - dy0 * dx1) > 0.0:
+            return False
+        ex1 = ex2
+        ey1 = ey2
+        dx0 = dx1
+        dy0 = dy1
+    return True
