@@ -25,8 +25,9 @@ engine (default) the whole run is one compiled loop (in chunks for progress): th
 tool modes, the tri-dexel stock's chips and forces and, at block ends, its material removal;
 the process sees the TCP relative to the workpiece of each step and the set-point Z. The
 shapely reference engine (``engine="shapely"``) runs blocks of steps in one compiled loop and
-returns to Python and shapely once per block. Both loops share steps 1 and 3 (``_tcp_at``,
-``_advance``) and differ in the process step and in where the material is removed.
+returns to Python and shapely once per block. Both loops share step 1 (``_tcp_at``) and the
+ZOH step of the modes (:func:`~cascade_tune.process.tool_kernel.tool_advance`); they differ in
+the process step and in where the material is removed.
 
 With ``ideal=True`` the axes are rigid and ideal (TCP = set-point + tool deflection); with a
 rigid tool that reproduces :func:`cascade_tune.process.simulate_process`.
@@ -72,10 +73,10 @@ __all__ = ["cosimulate", "CosimResult"]
 
 
 @njit(cache=True, inline="always")
-def _tcp_at(ideal, x_set, y_set, xX, cpX, NX, xY, cpY, NY, tq, tp, defl_row):
+def _tcp_at(ideal, x_set, y_set, xX, cpX, NX, xY, cpY, NY, tq, tp, defl, i):
     """Step 1 of the module docstring, shared by both engines' loops: the TCP relative to the
     workpiece, the table positions (the set-points with ``ideal``) plus the tool deflection
-    (recorded in ``defl_row``; none for a rigid tool)."""
+    (recorded in row ``i`` of ``defl``; none for a rigid tool)."""
     if ideal:
         tx = x_set
         ty = y_set
@@ -86,28 +87,9 @@ def _tcp_at(ideal, x_set, y_set, xX, cpX, NX, xY, cpY, NY, tq, tp, defl_row):
         dx, dy = tool_deflection(tq, tp)
         tx += dx
         ty += dy
-        defl_row[0] = dx
-        defl_row[1] = dy
+        defl[i, 0] = dx
+        defl[i, 1] = dy
     return tx, ty
-
-
-@njit(cache=True)
-def _advance(k, ideal, fx, fy, tq, tp,
-             xX, csX, xrk, vxrk, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recXk,
-             xY, csY, yrk, vyrk, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recYk):
-    """Step 3 of the module docstring, shared by both engines' loops: the tool modes by their
-    exact ZOH step and both axes by one step, the force ``(fx, fy)`` on the tool held.
-    Returns 0, or 2 / 3 if the X / Y axis diverged."""
-    if tp.shape[0]:
-        tool_advance(tq, tp, fx, fy)
-    if not ideal:
-        if axis_step(k, xX, csX, xrk, vxrk, fx, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX,
-                     recXk):
-            return 2
-        if axis_step(k, xY, csY, yrk, vyrk, fy, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY,
-                     recYk):
-            return 3
-    return 0
 
 
 @njit(cache=True)
@@ -128,7 +110,7 @@ def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, fscale, ideal,
     NX = JX.shape[0]
     NY = JY.shape[0]
     for i in range(n):
-        tx, ty = _tcp_at(ideal, xr[i], yr[i], xX, cpX, NX, xY, cpY, NY, tq, tp, defl[i])
+        tx, ty = _tcp_at(ideal, xr[i], yr[i], xX, cpX, NX, xY, cpY, NY, tq, tp, defl, i)
         tcp[i, 0] = tx
         tcp[i, 1] = ty
         fx, fy = process_step(tx, ty, psi[i], spin[i], seg, bin_ptr, bin_seg, core, wpar,
@@ -139,11 +121,15 @@ def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, fscale, ideal,
         fy *= fscale[i]
         F[i, 0] = fx
         F[i, 1] = fy
-        st = _advance(k0 + i, ideal, fx, fy, tq, tp,
-                      xX, csX, xr[i], vxr[i], pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX[i],
-                      xY, csY, yr[i], vyr[i], pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY[i])
-        if st != 0:
-            return i, st
+        if tp.shape[0]:  # the modes, by the force on the tool held over the step
+            tool_advance(tq, tp, fx, fy)
+        if not ideal:
+            if axis_step(k0 + i, xX, csX, xr[i], vxr[i], fx, pkX, JX, kX, dX, PhiX,
+                         G0X, G1X, cpX, wX, recX[i]):
+                return i, 2
+            if axis_step(k0 + i, xY, csY, yr[i], vyr[i], fy, pkY, JY, kY, dY, PhiY,
+                         G0Y, G1Y, cpY, wY, recY[i]):
+                return i, 3
     return n, 0
 
 
@@ -168,7 +154,7 @@ def _cosim_stock_block(k0, k1, nblock, xr, vxr, yr, vyr, zr, psi, spin, mode, fs
         r_max = max(r_max, r_tooth[j])
     kb = k0
     for k in range(k0, k1):
-        tx, ty = _tcp_at(ideal, xr[k], yr[k], xX, cpX, NX, xY, cpY, NY, tq, tp, defl[k])
+        tx, ty = _tcp_at(ideal, xr[k], yr[k], xX, cpX, NX, xY, cpY, NY, tq, tp, defl, k)
         tcp[k, 0] = tx
         tcp[k, 1] = ty
         fx, fy, fl = stock_step(k, tx, ty, zr[k], psi[k], spin[k], iv, cnt, gp, zb, zt,
@@ -182,11 +168,15 @@ def _cosim_stock_block(k0, k1, nblock, xr, vxr, yr, vyr, zr, psi, spin, mode, fs
         fy *= fscale[k]
         F[k, 0] = fx
         F[k, 1] = fy
-        st = _advance(k, ideal, fx, fy, tq, tp,
-                      xX, csX, xr[k], vxr[k], pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX[k],
-                      xY, csY, yr[k], vyr[k], pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY[k])
-        if st != 0:
-            return k, st
+        if tp.shape[0]:  # the modes, by the force on the tool held over the step
+            tool_advance(tq, tp, fx, fy)
+        if not ideal:
+            if axis_step(k, xX, csX, xr[k], vxr[k], fx, pkX, JX, kX, dX, PhiX,
+                         G0X, G1X, cpX, wX, recX[k]):
+                return k, 2
+            if axis_step(k, xY, csY, yr[k], vyr[k], fy, pkY, JY, kY, dY, PhiY,
+                         G0Y, G1Y, cpY, wY, recY[k]):
+                return k, 3
         if (k + 1) % nblock == 0 or k + 1 == k1:
             if not end_block(iv, cnt, gp, tcp[:, 0], tcp[:, 1], psi, kb, k + 1, phi0,
                              r_tooth, first, last, carry, depth, split):
