@@ -20,14 +20,13 @@ of the tool when the previous tooth passed; no delay term is written anywhere.
 
 Material is removed in blocks shorter than one tooth pitch (docs/model.md §5.2): a tooth's chip at
 step ``k`` is bounded by the surface the *previous* tooth left, which is removed at the
-latest one block later, so the result equals the per-step removal (tested). With the compiled
-engine (default) the whole run is one compiled loop (in chunks for progress): the drives, the
-tool modes, the tri-dexel stock's chips and forces and, at block ends, its material removal;
-the process sees the TCP relative to the workpiece of each step and the set-point Z. The
-shapely reference engine (``engine="shapely"``) runs blocks of steps in one compiled loop and
-returns to Python and shapely once per block. Both loops share step 1 (``_tcp_at``) and the
-ZOH step of the modes (:func:`~cascade_tune.process.tool_kernel.tool_advance`); they differ in
-the process step and in where the material is removed.
+latest one block later, so the result equals the per-step removal (tested). Both engines run
+the same compiled loop (``_cosim_loop``), which differs only in the process step. With the
+compiled engine (default) the whole run is one call of it (in chunks for progress): the drives,
+the tool modes, the tri-dexel stock's chips and forces and, at block ends, its material
+removal; the process sees the TCP relative to the workpiece of each step and the set-point Z.
+The shapely reference engine (``engine="shapely"``) calls it once per block against the
+block's window and returns to Python and shapely for the removal.
 
 With ``ideal=True`` the axes are rigid and ideal (TCP = set-point + tool deflection); with a
 rigid tool that reproduces :func:`cascade_tune.process.simulate_process`.
@@ -47,7 +46,7 @@ from .drive import CP_r, DriveModel, axis_step, drive_model
 from .errors import ArgumentError, check_choice, check_instance, check_integer
 from .experiment import Experiment, check_run_size
 from .params import GAIN_KEYS
-from .process import MillingProcess, ProcessError, ReferenceProcess, _stock, process_step
+from .process import MillingProcess, ProcessError, ReferenceProcess, _kernel, _stock, process_step
 from .process._stock import check_step, end_block, stock_step
 from .process.accuracy import path_meta
 from .process.milling import (
@@ -92,61 +91,37 @@ def _tcp_at(ideal, x_set, y_set, xX, cpX, NX, xY, cpY, NY, tq, tp, defl, i):
     return tx, ty
 
 
+#: Status of :func:`_cosim_loop`: the TCP left the shapely engine's window (redo the block
+#: with a larger margin); 2 / 3: the X / Y axis diverged; else a :mod:`~.process._stock` status.
+ST_WINDOW = 1
+
+
 @njit(cache=True)
-def _cosim_block(k0, n, xr, vxr, yr, vyr, psi, spin, fscale, ideal,
-                 xX, csX, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX,
-                 xY, csY, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY,
-                 seg, bin_ptr, bin_seg, core, wpar, phi0, r_tooth, coef, a_p,
-                 H, FT, F, tcp, touched, tq, tp, defl):
-    """``n`` coupled steps from global step ``k0`` against the shapely engine's window;
-    returns (steps done, status).
+def _cosim_loop(k0, k1, nblock, on_stock, xr, vxr, yr, vyr, zr, psi, spin, mode, fscale,
+                ideal,
+                xX, csX, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX,
+                xY, csY, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY,
+                seg, bin_ptr, bin_seg, core, wpar, a_p, touched,
+                iv, cnt, gp, zb, zt, ap_fixed, first, last, carry, depth, split,
+                phi0, r_tooth, coef, H, FT, F, tcp, tq, tp, defl):
+    """Coupled steps ``k0 .. k1 - 1`` (global arrays) of either engine; returns (step reached,
+    status): 0 ok, :data:`ST_WINDOW`, 2 / 3 the X / Y axis diverged, else a
+    :mod:`~.process._stock` status.
 
-    ``tq, tp``: the tool-tip modes (:mod:`cascade_tune.process.tool_kernel`; none: rigid),
-    ``defl`` their deflection per step (output, m).
+    Every step: the TCP (:func:`_tcp_at`: the table positions, or the set-points with
+    ``ideal``, plus the deflection of the tool modes ``tq, tp``, recorded in ``defl``), the
+    process step, the modes' exact ZOH step and both axes with the force held. The engine's
+    process step:
 
-    status 0: ok; 1: the TCP left the block's window (redo with a larger margin);
-    2 / 3: the X / Y axis diverged at step ``k0 + done``.
+    * ``on_stock`` (compiled engine): the chips against the tri-dexel stock
+      ``iv .. ap_fixed`` at the set-point Z ``zr``, the checks of the step's ``mode``, and the
+      material removal every ``nblock`` samples counted from 0 and at ``k1``
+      (:func:`~.process._stock.end_block`; ``split``: removal chunk of a vibrating tool, 0:
+      rigid); the window arguments are not used;
+    * else (shapely engine, one block): the chips against the block's window ``seg .. wpar``
+      (:func:`~.process._kernel.process_step`); the caller removes the material; the stock
+      arguments are not used.
     """
-    NX = JX.shape[0]
-    NY = JY.shape[0]
-    for i in range(n):
-        tx, ty = _tcp_at(ideal, xr[i], yr[i], xX, cpX, NX, xY, cpY, NY, tq, tp, defl, i)
-        tcp[i, 0] = tx
-        tcp[i, 1] = ty
-        fx, fy = process_step(tx, ty, psi[i], spin[i], seg, bin_ptr, bin_seg, core, wpar,
-                              phi0, r_tooth, coef, a_p, H[i], FT[i], touched)
-        if not (math.isfinite(fx) and math.isfinite(fy)):
-            return i, 1
-        fx *= fscale[i]  # stochastic force variation (disturbances.ForceNoise); 1 when off
-        fy *= fscale[i]
-        F[i, 0] = fx
-        F[i, 1] = fy
-        if tp.shape[0]:  # the modes, by the force on the tool held over the step
-            tool_advance(tq, tp, fx, fy)
-        if not ideal:
-            if axis_step(k0 + i, xX, csX, xr[i], vxr[i], fx, pkX, JX, kX, dX, PhiX,
-                         G0X, G1X, cpX, wX, recX[i]):
-                return i, 2
-            if axis_step(k0 + i, xY, csY, yr[i], vyr[i], fy, pkY, JY, kY, dY, PhiY,
-                         G0Y, G1Y, cpY, wY, recY[i]):
-                return i, 3
-    return n, 0
-
-
-@njit(cache=True)
-def _cosim_stock_block(k0, k1, nblock, xr, vxr, yr, vyr, zr, psi, spin, mode, fscale, ideal,
-                       xX, csX, pkX, JX, kX, dX, PhiX, G0X, G1X, cpX, wX, recX,
-                       xY, csY, pkY, JY, kY, dY, PhiY, G0Y, G1Y, cpY, wY, recY,
-                       iv, cnt, gp, zb, zt, ap_fixed, phi0, r_tooth, coef,
-                       H, FT, F, tcp, first, last, carry, depth, tq, tp, defl, split):
-    """Coupled steps ``k0 .. k1 - 1`` against the compiled stock (global arrays, material
-    removed every ``nblock`` samples counted from 0 and at ``k1``); returns (step reached,
-    status): 0 ok, 2 / 3 the X / Y axis diverged, else a :mod:`~.process._stock` status.
-
-    The process sees the TCP relative to the workpiece of each step (the table positions, or
-    the set-points with ``ideal``, plus the deflection of the tool modes ``tq, tp``, recorded
-    in ``defl``) and the set-point Z. ``split``: removal chunk of a vibrating tool
-    (:func:`~.process._stock.end_block`; 0: rigid)."""
     NX = JX.shape[0]
     NY = JY.shape[0]
     r_max = 0.0
@@ -157,13 +132,19 @@ def _cosim_stock_block(k0, k1, nblock, xr, vxr, yr, vyr, zr, psi, spin, mode, fs
         tx, ty = _tcp_at(ideal, xr[k], yr[k], xX, cpX, NX, xY, cpY, NY, tq, tp, defl, k)
         tcp[k, 0] = tx
         tcp[k, 1] = ty
-        fx, fy, fl = stock_step(k, tx, ty, zr[k], psi[k], spin[k], iv, cnt, gp, zb, zt,
-                                ap_fixed, phi0, r_tooth, coef, H[k], FT[k], first, last,
-                                depth)
-        st = check_step(k, tx, ty, zr[k], zr[k - 1] if k > 0 else zr[k], mode[k], iv, cnt, gp,
-                        zb, zt, ap_fixed, r_max, fl)
-        if st != 0:
-            return k, st
+        if on_stock:
+            fx, fy, fl = stock_step(k, tx, ty, zr[k], psi[k], spin[k], iv, cnt, gp, zb, zt,
+                                    ap_fixed, phi0, r_tooth, coef, H[k], FT[k], first, last,
+                                    depth)
+            st = check_step(k, tx, ty, zr[k], zr[k - 1] if k > 0 else zr[k], mode[k], iv, cnt,
+                            gp, zb, zt, ap_fixed, r_max, fl)
+            if st != 0:
+                return k, st
+        else:
+            fx, fy = process_step(tx, ty, psi[k], spin[k], seg, bin_ptr, bin_seg, core, wpar,
+                                  phi0, r_tooth, coef, a_p, H[k], FT[k], touched)
+            if not (math.isfinite(fx) and math.isfinite(fy)):
+                return k, ST_WINDOW
         fx *= fscale[k]  # stochastic force variation (disturbances.ForceNoise); 1 when off
         fy *= fscale[k]
         F[k, 0] = fx
@@ -177,12 +158,28 @@ def _cosim_stock_block(k0, k1, nblock, xr, vxr, yr, vyr, zr, psi, spin, mode, fs
             if axis_step(k, xY, csY, yr[k], vyr[k], fy, pkY, JY, kY, dY, PhiY,
                          G0Y, G1Y, cpY, wY, recY[k]):
                 return k, 3
-        if (k + 1) % nblock == 0 or k + 1 == k1:
+        if on_stock and ((k + 1) % nblock == 0 or k + 1 == k1):
             if not end_block(iv, cnt, gp, tcp[:, 0], tcp[:, 1], psi, kb, k + 1, phi0,
                              r_tooth, first, last, carry, depth, split):
                 return k, _stock.ST_OVERFLOW
             kb = k + 1
     return k1, 0
+
+
+def _no_window():
+    """Window arguments of :func:`_cosim_loop` for the compiled engine (not used there):
+    ``seg, bin_ptr, bin_seg, core, wpar, a_p``."""
+    i0 = np.zeros(1, dtype=np.int64)
+    return np.zeros((0, 4)), i0, i0, i0, np.zeros(_kernel.WPAR_SIZE), 0.0
+
+
+def _no_stock(z: int):
+    """Stock arguments of :func:`_cosim_loop` for the shapely engine (not used there):
+    ``iv, cnt, gp, zb, zt, ap_fixed, first, last, carry, depth, split``."""
+    i2 = np.zeros((1, z), dtype=np.int64)
+    return (np.zeros((1, 2, 1, 2)), np.zeros((1, 2, 1), dtype=np.int64),
+            np.zeros(_stock.GP_SIZE), np.zeros(1), np.zeros(1), 0.0, i2, i2, i2,
+            np.zeros((1, z)), 0)
 
 
 @dataclass(repr=False)  # SimResult's concise repr, not every array
@@ -382,15 +379,16 @@ def cosimulate(
     retried, pad_max = 0, 0.0  # blocks whose TCP left the window margin, largest pad (m)
     if progress is not None:
         progress(0, n_all)
+    zr = np.ascontiguousarray(sp.z[:k_end])
+    mode = step_modes(sp, k_end)
     if compiled:
-        zr = np.ascontiguousarray(sp.z[:k_end])
-        mode = step_modes(sp, k_end)
         L = proc.n_layers
         first = np.full((L, z), -1, dtype=np.int64)
         last = np.full((L, z), -1, dtype=np.int64)
         carry = np.zeros((L, z), dtype=np.int64)
         depth = np.zeros((L, z))
         split = chunk or 0  # removal chunk of a vibrating tool (0: rigid)
+        no_window = _no_window()
         chunk = N * max(1, COMPILED_CHUNK // N)
         b = 0
         while b < n_all:
@@ -398,10 +396,10 @@ def cosimulate(
             e = min(n_all, b + chunk, k_cut if b < k_cut else n_all)
             xb, yb = (xr_pre, yr_pre) if is_ideal else (xr, yr)
             t0 = time.perf_counter()
-            k, status = _cosim_stock_block(
-                b, e, N, xb, vxr, yb, vyr, zr, psi, spin, mode, fscale, is_ideal,
-                *AX, *AY, *proc.kernel_arrays, phi0, r_tooth, coef, H, FT, F, tcp,
-                first, last, carry, depth, tk.tq, tk.tp, defl, split)
+            k, status = _cosim_loop(
+                b, e, N, True, xb, vxr, yb, vyr, zr, psi, spin, mode, fscale, is_ideal,
+                *AX, *AY, *no_window, touched, *proc.kernel_arrays, first, last, carry,
+                depth, split, phi0, r_tooth, coef, H, FT, F, tcp, tk.tq, tk.tp, defl)
             if status in (2, 3):
                 name = "x" if status == 2 else "y"
                 partial = _assemble(exp, dms, sp, k_cut, k, AX, AY, H, FT, F, tcp, proc,
@@ -415,6 +413,7 @@ def cosimulate(
             if progress is not None:
                 progress(b, n_all)
     else:
+        no_stock = _no_stock(z)
         b = _precut(proc, sp, xr_pre, yr_pre, psi, spin, k_cut, dt, precut,
                     None if progress is None else (lambda k: progress(k, n_all)))
     while not compiled and b < n_all:
@@ -441,13 +440,12 @@ def cosimulate(
             win = proc.prepare_block(box[0] - pad, box[1] + pad, box[2] - pad, box[3] + pad)
             touched[:] = 0
             xb, yb = (xr_pre, yr_pre) if is_ideal else (xr, yr)
-            done, status = _cosim_block(
-                b, e - b, xb[b:e], vxr[b:e], yb[b:e], vyr[b:e], psi[b:e], spin[b:e],
-                fscale[b:e], is_ideal, *AX[:-1], AX[-1][b:e],
-                *AY[:-1], AY[-1][b:e],
-                *win, phi0, r_tooth, coef, a_p, H[b:e], FT[b:e], F[b:e], tcp[b:e], touched,
-                tk.tq, tk.tp, defl[b:e])
-            if status != 1:
+            k, status = _cosim_loop(
+                b, e, N, False, xb, vxr, yb, vyr, zr, psi, spin, mode, fscale, is_ideal,
+                *AX, *AY, *win, a_p, touched, *no_stock, phi0, r_tooth, coef, H, FT, F, tcp,
+                tk.tq, tk.tp, defl)
+            done = k - b
+            if status != ST_WINDOW:
                 break
             # the TCP left the window: restore the drives and retry with a larger margin
             dms["x"].x[:], dms["x"].cs[:], dms["y"].x[:], dms["y"].cs[:], tk.tq[:] = saved
