@@ -1,21 +1,23 @@
 """Benchmark and agreement check: the compiled and the shapely engine with tool-tip modes.
 
     python benchmarks/cosim_tool_engines.py [--factors 0.6,1.5] [--resolution 10e-6 ...]
-        [--duration 0.3] [--limit-mm 1.088]
+        [--duration 0.3] [--limit-mm 1.088] [--repeats 1]
 
 The tool of docs/model.md §11.4 (ASSUMED: one mode per direction, 900 Hz, zeta 0.02,
 k 2e7 N/m; linear force model K_tc 2e9, K_rc 0.6e9 N/m^2) on the paper's cut at ``factor``
 times the FDM limit depth (1.088 mm at 796 rpm), 0.1 s warm-up, ``--duration`` analysed.
 Prints per run and engine (and dexel spacing): chatter.detected, chatter.frequency_hz, the
 RMS of the TCP vibration (tcp - ref, mean removed, X and Y together), the RMS tool deflection,
-the mean force magnitude, the RMS chip thickness of the engaged samples and the wall time,
-then the compiled engine's differences to the shapely one. Nothing here asserts anything.
+the mean force magnitude, the RMS chip thickness of the engaged samples and the wall time
+(warm; median of ``--repeats`` runs, interleaved over the engines), then the compiled
+engine's differences to the shapely one. Nothing here asserts anything.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import statistics
 import sys
 import time
 
@@ -49,6 +51,7 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=0.3)
     ap.add_argument("--limit-mm", type=float, default=1.088)
     ap.add_argument("--no-shapely", action="store_true")
+    ap.add_argument("--repeats", type=int, default=1)
     args = ap.parse_args()
     import cascade_tune as cst
     from cascade_tune.cosim import cosimulate
@@ -70,15 +73,17 @@ def main() -> int:
     for fac in (float(f) for f in args.factors.split(",")):
         e = variant(fac * args.limit_mm * 1e-3)
         kw = dict(t_start=e.t_start, t_end=e.t_start + args.duration)
-        runs = []
-        if not args.no_shapely:
-            t0 = time.perf_counter()
-            runs.append(("shapely", None, cosimulate(e, engine="shapely", **kw),
-                         time.perf_counter() - t0))
-        for s in args.resolution:
-            t0 = time.perf_counter()
-            runs.append(("compiled", s, cosimulate(e, engine="compiled", resolution=s, **kw),
-                         time.perf_counter() - t0))
+        cases = ([] if args.no_shapely else [("shapely", None)]) + [
+            ("compiled", s) for s in args.resolution]
+        walls = {c: [] for c in cases}
+        out = {}
+        for _ in range(max(1, args.repeats)):
+            for eng, s in cases:
+                t0 = time.perf_counter()
+                out[eng, s] = cosimulate(e, engine=eng, **({} if s is None else
+                                                            {"resolution": s}), **kw)
+                walls[eng, s].append(time.perf_counter() - t0)
+        runs = [(eng, s, out[eng, s], statistics.median(walls[eng, s])) for eng, s in cases]
         ref = None
         for eng, s, r, wall in runs:
             f = _figures(r)
