@@ -162,8 +162,10 @@ def test_saturated_chatter_is_the_same_on_both_engines(chatter_runs):
     """In saturated chatter the phase of the vibration is not reproducible sample by sample
     (a small difference in the surface grows), but its amplitude is set by the tool leaving
     the cut: the vibration RMS, the mean force and the chip RMS of the compiled engine within
-    5 % of the shapely engine's (measured: 1.0 %, 0.2 %, 0.6 %), the chatter frequency within
-    the resolution of its spectrum. A rigid tool on the compiled engine would be far off (its
+    2 % of the shapely engine's (measured: 0.03 %, 0.01 %, 0.04 %; the surface error the
+    spacing rule of docs/model.md §11.2 allows is 1 %; removing the block's hull instead of
+    chunks gives -56 %, a spacing of 200 um -4.6 %), the chatter frequency within the
+    resolution of its spectrum. A rigid tool on the compiled engine would be far off (its
     vibration is the table's alone: checked against the 0.6 x run, which vibrates 20x less)."""
     c, s = (chatter_runs[1.5, e][2] for e in ENGINES)
     a = c.analysed
@@ -171,12 +173,12 @@ def test_saturated_chatter_is_the_same_on_both_engines(chatter_runs):
     df = 1.0 / (c.t[a][-1] - c.t[a][0])  # the spectrum's bin (of the second half: 2 df)
     assert abs(fc - fs) < 2 * df
     vc, vs = _vibration_rms(c), _vibration_rms(s)
-    assert abs(vc / vs - 1) < 0.05
+    assert abs(vc / vs - 1) < 0.02
     assert _vibration_rms(chatter_runs[0.6, "compiled"][2]) < 0.1 * vs
     Fc, Fs = (np.mean(np.hypot(r["F_x"][a], r["F_y"][a])) for r in (c, s))
-    assert abs(Fc / Fs - 1) < 0.05
+    assert abs(Fc / Fs - 1) < 0.02
     hc, hs = (np.sqrt(np.mean(r["h"][a][r["h"][a] > 0] ** 2)) for r in (c, s))
-    assert abs(hc / hs - 1) < 0.05
+    assert abs(hc / hs - 1) < 0.02
 
 
 def test_compiled_engine_carries_the_modes_like_the_shapely_one(exp, limit):
