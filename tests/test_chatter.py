@@ -76,3 +76,26 @@ def test_harmonic_split_equals_svd_least_squares(f_t, n):
     sync, res = _harmonic_split(t, u, f_t, FS)
     assert np.max(np.abs(res - res_ref)) < 1e-9 * np.max(np.abs(u))
     assert np.max(np.abs(sync + res + M[:, :2] @ coef[:2] - u)) < 1e-9 * np.max(np.abs(u))
+
+
+def test_cutting_span_trims_to_the_samples_with_a_chip():
+    """Outside the cut nothing regenerates: the analysis starts at the first chip of the
+    interval and ends at its last (an interval without a chip is empty)."""
+    from cascade_tune.chatter import cutting_span
+
+    h = np.zeros((100, 3))
+    h[20:70:5, 1] = 1e-5
+    assert cutting_span({"h": h}, slice(10, 90)) == slice(20, 66)
+    assert cutting_span({"h": h}, slice(80, 100)) == slice(80, 80)
+    assert cutting_span({}, slice(3, 9)) == slice(3, 9)  # no chip signal: as given
+
+
+def test_simulate_summarises_the_experiments_first_section(capsys):
+    """An experiment whose sections are not named A (two_pass: P1, P2) is summarised over
+    its first section by default."""
+    import json
+
+    from cascade_tune.cli import main
+
+    assert main(["simulate", "two_pass", "--duration", "0.2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["section"] == "P1"

@@ -197,12 +197,29 @@ def chatter_analysis(t, u, f_t: float) -> ChatterResult:
                          t_window=tw, rms_ns=ns, rms_sync=sy, peak_hz=peak)
 
 
+def cutting_span(result, seg: slice) -> slice:
+    """The samples of ``seg`` from the first to the last one with a chip (any tooth): outside
+    them the tool does not cut, nothing regenerates, and the forced vibration the ratio is
+    taken against vanishes (a pass that ends before its section would divide two residues
+    of rounding). ``seg`` itself without a chip signal; an empty slice without a chip."""
+    if "h" not in result:
+        return seg
+    h = np.asarray(result["h"][seg])
+    cut = np.flatnonzero(h.reshape(h.shape[0], -1).max(axis=1) > 0) if h.size else h
+    start = 0 if seg.start is None else seg.start
+    if not len(cut):
+        return slice(start, start)
+    return slice(start + int(cut[0]), start + int(cut[-1]) + 1)
+
+
 def chatter_of(result, seg: slice | None = None, f_t: float | None = None) -> ChatterResult:
     """:func:`chatter_analysis` of a :class:`~cascade_tune.CosimResult` over the samples
-    ``seg`` (default: the analysed window): the TCP vibration ``tcp_{x,y} - {x,y}_ref``."""
+    ``seg`` (default: the analysed window) where the tool cuts (:func:`cutting_span`): the TCP
+    vibration ``tcp_{x,y} - {x,y}_ref``."""
     from .summary import tooth_passing_of
 
     seg = result.analysed if seg is None else seg
+    seg = cutting_span(result, seg)
     if f_t is None:
         f_t = tooth_passing_of(result, seg)
     u = np.column_stack([np.asarray(result[f"tcp_{a}"][seg] - result[f"{a}_ref"][seg],
@@ -214,10 +231,12 @@ def chatter_summary(result, seg: slice, f_t: float) -> dict:
     """The ``chatter.*`` keys of the run summary: ``chatter.detected`` (bool),
     ``chatter.frequency_hz`` (Hz, None when not detected), ``chatter.growth_per_s`` (1/s) and
     ``chatter.growth_factor`` (-) (None if the section holds fewer than two windows),
-    ``chatter.ratio`` (-). False / None when the section has no tooth passing (``f_t = 0``:
-    spindle stopped, or no chip) or is shorter than one tooth period."""
+    ``chatter.ratio`` (-), over the part of ``seg`` where the tool cuts (:func:`cutting_span`).
+    False / None when the section has no tooth passing (``f_t = 0``: spindle stopped, or no
+    chip) or cuts for less than one tooth period."""
     out = {"chatter.detected": False, "chatter.frequency_hz": None,
            "chatter.growth_per_s": None, "chatter.growth_factor": None, "chatter.ratio": None}
+    seg = cutting_span(result, seg)
     n = seg.stop - seg.start if seg.stop is not None and seg.start is not None else None
     if not f_t or not f_t > 0 or (n is not None and n * result.dt * f_t < 1):
         return out

@@ -19,7 +19,8 @@ Printed: wall time and real-time factor, the largest peaks of the envelope spect
 table acceleration (peak envelope at the carrier period, Hilbert envelope of the band around
 the carrier) and their amplitudes at the ``--lines`` (default: the paper's motor resonance),
 f_t and 2 f_t, TCP deviation statistics in um, mean forces
-(:func:`cascade_tune.summary.summarize`, over ``--section``, default A). ``--json`` prints the
+(:func:`cascade_tune.summary.summarize`, over ``--section``, default the experiment's first).
+``--json`` prints the
 summary as JSON instead (SI units, keys as in :func:`~cascade_tune.summary.summarize`, plus
 ``experiment``, ``gains``, ``files`` and ``wall_time`` of the whole run, s; no spectra
 arrays).
@@ -70,7 +71,7 @@ def add_run_arguments(p, *, sweep: bool = False) -> None:
     p.add_argument("--kv-m-min-mm", type=number, nargs="+", default=[], metavar="KV",
                    help=f"K_v in (m/min)/mm (1 (m/min)/mm = {KV_M_MIN_MM:.4g} 1/s)")
     p.add_argument("--t-start", type=number, default=None, metavar="S",
-                   help="start of the analysed window, program time s (default: section A)")
+                   help="start of the analysed window, program time s (default: the experiment's)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--t-end", type=number, default=None, metavar="S",
                    help="end of the analysed window, program time s (default: end of C)")
@@ -78,8 +79,9 @@ def add_run_arguments(p, *, sweep: bool = False) -> None:
                    help="analysed window of S seconds from the start")
     g.add_argument("--quick", action="store_true",
                    help=f"a short run: --duration {QUICK_DURATION}")
-    p.add_argument("--section", default="A",
-                   help="section summarised (default: A; the whole window if absent)")
+    p.add_argument("--section", default=None,
+                   help="section summarised (default: the experiment's first, A in the "
+                        "shipped paper job)")
     p.add_argument("--lines", type=number, nargs="*", default=[paper.MOTOR_RESONANCE_HZ],
                    metavar="HZ",
                    help="envelope lines reported besides f_t and 2 f_t and marked in the "
@@ -108,6 +110,8 @@ def window(args, exp) -> tuple[float | None, float | None]:
     """``(t_start, t_end)`` for :func:`cosimulate` from the window options (s)."""
     import math
 
+    if args.section is None and exp.sections:  # the first section of the experiment
+        args.section = next(iter(exp.sections))
     if args.section not in exp.sections:
         raise UsageError("--section", f"no section {args.section!r} in {exp.source}; have "
                          f"{sorted(exp.sections)}")
