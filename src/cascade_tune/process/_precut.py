@@ -13,7 +13,7 @@ Geometry. The path is a polyline of the samples. Runs of samples within :data:`C
 of their chord become one chord, and the disc swept along a chord is a capsule (the Minkowski
 sum of the segment and the disc): convex, so every dexel line meets it in one interval,
 found exactly from its two end discs and its middle rectangle, and subtracted
-(:func:`._stock._subtract`). Exact on lines; on an arc of path radius ``rho`` each chord is
+(:func:`._stock.cut_line`). Exact on lines; on an arc of path radius ``rho`` each chord is
 ``sqrt(8 rho CHORD_TOL)`` long and stays within ``CHORD_TOL`` of the arc.
 """
 
@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from .._jit import njit
-from ._stock import _subtract
+from ._stock import cut_line
 
 __all__ = ["sweep_disc", "chord_points", "precut_range", "CHORD_TOL"]
 
@@ -110,8 +110,7 @@ def _capsule_family(iv, cnt, lay, fam, nl, v0, s, ph, cap, au, av, bu, bv, R):
     dv = bv - av
     L = math.hypot(du, dv)
     for i in range(i0, i1 + 1):
-        n = cnt[lay, fam, i]
-        if n == 0:
+        if cnt[lay, fam, i] == 0:
             continue
         v = v0 + (i + ph) * s
         lo = math.inf
@@ -132,10 +131,8 @@ def _capsule_family(iv, cnt, lay, fam, nl, v0, s, ph, cap, au, av, bu, bv, R):
                 hi = max(hi, u1)
         if hi <= lo:
             continue
-        nn = _subtract(iv[lay, fam, i], n, lo, hi, cap)
-        if nn < 0:
+        if not cut_line(iv, cnt, lay, fam, i, lo, hi, cap):
             return False
-        cnt[lay, fam, i] = nn
     return True
 
 

@@ -147,6 +147,20 @@ def _subtract(line, n, lo, hi, cap):
     return n + delta
 
 
+@njit(cache=True, inline="always")
+def cut_line(iv, cnt, lay, fam, i, lo, hi, cap):
+    """Subtract [lo, hi] from line ``i`` of family ``fam`` of layer ``lay``; False on
+    capacity overflow."""
+    n = cnt[lay, fam, i]
+    if n == 0:
+        return True
+    nn = _subtract(iv[lay, fam, i], n, lo, hi, cap)
+    if nn < 0:
+        return False
+    cnt[lay, fam, i] = nn
+    return True
+
+
 # ------------------------------------------------------------------------------------
 # ray against the trapezoids of one strip
 # ------------------------------------------------------------------------------------
@@ -464,13 +478,8 @@ def _remove_convex_family(iv, cnt, lay, fam, nl, v0, s, ph, cap, pu, pv):
         hi = max(u1, u2)
         if hi <= lo:
             continue
-        n = cnt[lay, fam, i]
-        if n == 0:
-            continue
-        nn = _subtract(iv[lay, fam, i], n, lo, hi, cap)
-        if nn < 0:
+        if not cut_line(iv, cnt, lay, fam, i, lo, hi, cap):
             return False
-        cnt[lay, fam, i] = nn
     return True
 
 
