@@ -1,4 +1,5 @@
-"""Fixtures shared by the optimizer tests (test_optimize.py, test_robust_optimize.py)."""
+"""Fixtures shared by the optimizer tests (test_optimize.py, test_robust_optimize.py) and by
+the tests that read a minimal process experiment (tests/process_files.py)."""
 
 import pytest
 
@@ -19,3 +20,10 @@ def baseline(exp):
               t_end=exp.sections["A"][1])
     b.raise_for_errors()
     return b.summaries[0]
+
+
+@pytest.fixture
+def exp_dir(tmp_path):
+    """A directory with the one-line G-code ``g.ngc`` of :data:`process_files.MINIMAL_PROCESS`."""
+    (tmp_path / "g.ngc").write_text("N1 G1 X10 F100\n")
+    return tmp_path

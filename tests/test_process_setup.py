@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 import shapely
+from process_files import MINIMAL_PROCESS
 from shapely.geometry import LineString
 
 from cascade_tune._toml import ParameterError, data_path
@@ -78,27 +79,7 @@ def _exp(tmp_path, body, name="e.toml"):
     return f
 
 
-GOOD = """
-name = "t"
-[process]
-gcode = "g.ngc"
-material = "x2crnimo17-12-2"
-[process.workpiece]
-shape = "rectangle"
-width_mm = 10.0
-height_mm = 20.0
-center_mm = [0.0, 0.0]
-a_p_mm = 1.0
-[process.cutter]
-diameter_mm = 10.0
-teeth = 2
-"""
-
-
-@pytest.fixture
-def exp_dir(tmp_path):
-    (tmp_path / "g.ngc").write_text("N1 G1 X10 F100\n")
-    return tmp_path
+GOOD = MINIMAL_PROCESS
 
 
 def test_minimal_file_defaults_and_passthrough(exp_dir):

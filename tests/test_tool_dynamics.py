@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from process_files import MINIMAL_PROCESS
 
 from cascade_tune._toml import ParameterError
 from cascade_tune.process import (
@@ -14,33 +15,12 @@ from cascade_tune.process import (
 )
 from cascade_tune.process.forces import forces_xy, kienzle_tooth_force, load_material
 
-GOOD = """
-name = "t"
-[process]
-gcode = "g.ngc"
-material = "x2crnimo17-12-2"
-dt = 1e-4
-[process.workpiece]
-shape = "rectangle"
-width_mm = 10.0
-height_mm = 20.0
-center_mm = [0.0, 0.0]
-a_p_mm = 1.0
-[process.cutter]
-diameter_mm = 10.0
-teeth = 2
-"""
+GOOD = MINIMAL_PROCESS.replace("[process.workpiece]", "dt = 1e-4\n[process.workpiece]", 1)
 
 MODES = """
 [process.tool_dynamics]
 x = [{f_hz = 922.0, zeta = 0.011, k_N_m = 1.34e6}, {f_hz = 500.0, zeta = 0.05, k_N_m = 5e6}]
 """
-
-
-@pytest.fixture
-def exp_dir(tmp_path):
-    (tmp_path / "g.ngc").write_text("N1 G1 X10 F100\n")
-    return tmp_path
 
 
 def _load(exp_dir, body):
