@@ -218,10 +218,14 @@ def chatter_of(result, seg: slice | None = None, f_t: float | None = None) -> Ch
     vibration ``tcp_{x,y} - {x,y}_ref``."""
     from .summary import tooth_passing_of
 
-    seg = result.analysed if seg is None else seg
-    seg = cutting_span(result, seg)
+    seg = cutting_span(result, result.analysed if seg is None else seg)
     if f_t is None:
         f_t = tooth_passing_of(result, seg)
+    return _tcp_chatter(result, seg, f_t)
+
+
+def _tcp_chatter(result, seg: slice, f_t: float) -> ChatterResult:
+    """:func:`chatter_analysis` of the TCP vibration over the samples ``seg`` as given."""
     u = np.column_stack([np.asarray(result[f"tcp_{a}"][seg] - result[f"{a}_ref"][seg],
                                     dtype=float) for a in ("x", "y")])
     return chatter_analysis(result.t[seg], u, f_t)
@@ -240,7 +244,7 @@ def chatter_summary(result, seg: slice, f_t: float) -> dict:
     n = seg.stop - seg.start if seg.stop is not None and seg.start is not None else None
     if not f_t or not f_t > 0 or (n is not None and n * result.dt * f_t < 1):
         return out
-    c = chatter_of(result, seg, f_t)
+    c = _tcp_chatter(result, seg, f_t)
     out.update({"chatter.detected": c.detected, "chatter.frequency_hz": c.frequency_hz,
                 "chatter.growth_per_s": c.growth_per_s, "chatter.growth_factor": c.growth_factor,
                 "chatter.ratio": c.ratio})
