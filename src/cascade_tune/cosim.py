@@ -47,7 +47,7 @@ from .errors import ArgumentError, check_choice, check_instance, check_integer
 from .experiment import Experiment, check_run_size
 from .params import GAIN_KEYS
 from .process import MillingProcess, ProcessError, ReferenceProcess, _kernel, _stock, process_step
-from .process._precut import CHORD_TOL, precut_range, sweep_disc
+from .process._precut import CHORD_TOL, precut_end, precut_range, sweep_disc
 from .process._stock import check_step, end_block, stock_step
 from .process.accuracy import path_meta
 from .process.milling import (
@@ -521,13 +521,8 @@ def _precut(proc, sp, x, y, psi, spin, k_cut, dt, enabled, progress=None) -> int
     """Disc-sweep pre-cut up to two revolutions before ``k_cut``, in chunks of
     :data:`PRECUT_CHUNK` steps (``progress(k)`` after each); returns the first step to
     compute per block (0 when not applicable)."""
-    if not enabled or k_cut < 2:
-        return 0
-    w = float(sp.spindle_speed[:k_cut].max())
-    if not w > 0:
-        return 0
-    k_exact = k_cut - int(math.ceil(2 * 2 * math.pi / w / dt))
-    if k_exact < 2:
+    k_exact = precut_end(sp.spindle_speed, k_cut, dt) if enabled else 0
+    if k_exact == 0:
         return 0
     bad = (spin[:k_exact] == 0) | np.array([sp.spans[i].kind == "rapid"
                                              for i in sp.segment[:k_exact]])

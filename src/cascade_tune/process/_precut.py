@@ -26,7 +26,8 @@ import numpy as np
 from .._jit import njit
 from ._stock import cut_line
 
-__all__ = ["sweep_disc", "chord_points", "precut_range", "CHORD_TOL"]
+__all__ = ["sweep_disc", "chord_points", "precut_range", "precut_end", "CHORD_TOL",
+           "PRECUT_REVOLUTIONS"]
 
 #: Largest distance of a path sample from the chord that replaces it, m (1 nm: far below any
 #: chip thickness; the shapely engine's pre-cut simplifies its path to the same tolerance).
@@ -161,18 +162,31 @@ def sweep_disc(iv, cnt, gp, zb, zt, ap_fixed, x, y, z, k0, k1, R, tol):
     return True
 
 
-def precut_range(mode, z, spindle_speed, k_cut: int, dt: float) -> tuple[int, int]:
-    """The samples ``(k_a, k_b)`` whose cut :func:`sweep_disc` replaces: up to two spindle
-    revolutions before the drives start (``k_cut``), back to the last rapid, stopped spindle
-    or change of Z (those the per-step cut checks: a rapid or a plunge into the material is an
-    error naming the G-code line). ``(0, 0)`` when nothing is left to sweep."""
+#: Spindle revolutions before the drives start that are cut step by step after a pre-cut (by
+#: both engines): the teeth restore the surface the disc sweep leaves within one.
+PRECUT_REVOLUTIONS = 2
+
+
+def precut_end(spindle_speed, k_cut: int, dt: float) -> int:
+    """The sample :data:`PRECUT_REVOLUTIONS` spindle revolutions (at the fastest speed before
+    ``k_cut``) before ``k_cut``, where a pre-cut ends; 0 where none applies (no revolution
+    before ``k_cut``, or the spindle stands)."""
     if k_cut < 2:
-        return 0, 0
+        return 0
     w = float(np.max(spindle_speed[:k_cut]))
     if not w > 0:
-        return 0, 0
-    k_b = k_cut - int(math.ceil(2 * 2 * math.pi / w / dt))
-    if k_b < 2:
+        return 0
+    k_b = k_cut - int(math.ceil(PRECUT_REVOLUTIONS * 2 * math.pi / w / dt))
+    return k_b if k_b >= 2 else 0
+
+
+def precut_range(mode, z, spindle_speed, k_cut: int, dt: float) -> tuple[int, int]:
+    """The samples ``(k_a, k_b)`` whose cut :func:`sweep_disc` replaces: up to
+    :func:`precut_end`, back to the last rapid, stopped spindle or change of Z (those the
+    per-step cut checks: a rapid or a plunge into the material is an error naming the G-code
+    line). ``(0, 0)`` when nothing is left to sweep."""
+    k_b = precut_end(spindle_speed, k_cut, dt)
+    if k_b == 0:
         return 0, 0
     bad = np.asarray(mode[:k_b]) != 0
     bad[1:] |= np.asarray(z[1:k_b]) != np.asarray(z[:k_b - 1])
