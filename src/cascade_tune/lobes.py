@@ -585,50 +585,13 @@ def steps_per_speed(dyn: MillingDynamics, cond: CuttingConditions, rpm, steps: i
 
 
 def _one_blas_thread():
-    """Context manager: one OpenBLAS thread for the calling thread (``openblas_set_num_threads
-    _local``, OpenBLAS >= 0.3.27), a no-op for other BLAS. The FDM's matrices (~100 x 100)
-    are far too small for a threaded BLAS: on a loaded 2-core machine its thread hand-offs
-    made ``eigvals`` 5-20x slower; the FDM runs its speed batches in parallel instead."""
-    import contextlib
+    """Context manager: one BLAS thread in the whole process (``threadpoolctl``). The FDM's
+    matrices (~100 x 100) are far too small for a threaded BLAS: on a loaded 2-core machine
+    its thread hand-offs made ``eigvals`` 5-20x slower; the FDM runs its speed batches in
+    parallel threads instead."""
+    from threadpoolctl import threadpool_limits
 
-    fns = _openblas_local_setters()
-
-    @contextlib.contextmanager
-    def cm():
-        prev = [f(1) for f in fns]
-        try:
-            yield
-        finally:
-            for f, p in zip(fns, prev, strict=True):
-                f(p)
-
-    return cm()
-
-
-_SETTERS = None
-
-
-def _openblas_local_setters():
-    global _SETTERS
-    if _SETTERS is None:
-        import ctypes
-
-        fns = []
-        try:
-            with open("/proc/self/maps") as fh:
-                paths = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower()
-                                and ln.split()[-1].startswith("/")})
-        except OSError:
-            paths = []
-        for p in paths:
-            try:
-                f = ctypes.CDLL(p).openblas_set_num_threads_local
-            except (OSError, AttributeError):
-                continue
-            f.restype, f.argtypes = ctypes.c_int, [ctypes.c_int]
-            fns.append(f)
-        _SETTERS = fns
-    return _SETTERS
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _fdm_limits(ops, C, grid, n_refine):
@@ -699,17 +662,17 @@ def _fdm(dyn, cond, rpm, steps, samples, a_lo, a_max, n_grid, n_refine, chunk, w
 
     def run(group):
         m, sel = group
-        with _one_blas_thread():
-            Hk = _step_averages(cond, m)[:, dirs][:, :, dirs]
-            ops = _fdm_operators(A, Bf, C, Hk, tau[sel] / m)
-            return _fdm_limits(ops, C, grid, n_refine)
+        Hk = _step_averages(cond, m)[:, dirs][:, :, dirs]
+        ops = _fdm_operators(A, Bf, C, Hk, tau[sel] / m)
+        return _fdm_limits(ops, C, grid, n_refine)
 
     workers = min(workers or os.cpu_count() or 1, len(groups))
-    if workers > 1:
-        with ThreadPoolExecutor(workers) as ex:
-            out = list(ex.map(run, groups))
-    else:
-        out = [run(g) for g in groups]
+    with _one_blas_thread():  # for all the batches' threads (the limit is per process)
+        if workers > 1:
+            with ThreadPoolExecutor(workers) as ex:
+                out = list(ex.map(run, groups))
+        else:
+            out = [run(g) for g in groups]
     for (_, sel), (a_g, mu_g) in zip(groups, out, strict=True):
         a_lim[sel], mu_lim[sel] = a_g, mu_g
     f_hi = 3.0 * max(float(dyn.peak_frequencies().max(initial=0.0)), 500.0)
