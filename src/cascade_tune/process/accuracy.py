@@ -580,12 +580,9 @@ def accuracy_summary(result) -> dict:
     Empty without ``meta["accuracy"]`` (written by :func:`cascade_tune.cosimulate`).
     Computed once per result (kept with it; a result is not changed after the run).
     """
-    memo = getattr(result, "__dict__", {})
+    memo = getattr(result, "__dict__", {})  # a result without one: a throwaway memo
     if "_accuracy_summary" not in memo:
-        out = _accuracy_summary(result)
-        if hasattr(result, "__dict__"):
-            memo["_accuracy_summary"] = out
-        return dict(out)
+        memo["_accuracy_summary"] = _accuracy_summary(result)
     return dict(memo["_accuracy_summary"])
 
 
