@@ -137,7 +137,7 @@ def test_subtract_equals_set_arithmetic():
         for k in range(n):
             mask |= (grid > ends[2 * k]) & (grid < ends[2 * k + 1])
         want = mask & ~((grid >= lo) & (grid <= hi))
-        m = _stock._subtract(line, n, lo, hi, 8)
+        m = _stock._subtract(line[None], 0, n, lo, hi, 8)
         got = np.zeros(grid.size, bool)
         for k in range(m):
             assert line[2 * k] < line[2 * k + 1]
@@ -145,7 +145,47 @@ def test_subtract_equals_set_arithmetic():
         assert np.array_equal(got, want)
     # a split beyond the capacity is reported, not written
     line = np.array([0.0, 1.0, 2.0, 3.0])
-    assert _stock._subtract(line, 2, 0.4, 0.6, 2) == -1
+    assert _stock._subtract(line[None], 0, 2, 0.4, 0.6, 2) == -1
+
+
+def test_convex_hull_equals_qhull_on_fans_and_degenerate_sets():
+    """The hull of the sweep polygons (natural merge sort + monotone chain) against qhull
+    (scipy): tooth fans (runs of edge tips and TCPs, both spin directions), random points,
+    repeated points and collinear runs. (GEOS is not the reference here: on some fans with
+    near-collinear TCP points its hull misses ~1 % of the area that qhull and ours cover.)"""
+    from scipy.spatial import ConvexHull
+
+    from cascade_tune.process._kernel import convex_hull, lex_order
+
+    rng = np.random.default_rng(7)
+    sets = []
+    for _ in range(40):  # fans: TCP along a short line, tips over up to a quarter turn
+        n = int(rng.integers(2, 120))
+        t = np.linspace(0.0, 1.0, n)
+        th = rng.uniform(-np.pi, np.pi) + rng.choice([-1, 1]) * rng.uniform(0.01, 1.6) * t
+        cx = 1e-3 * t * rng.normal()
+        cy = 1e-3 * t * rng.normal()
+        r = 0.01
+        sets.append((np.r_[cx + r * np.cos(th), cx], np.r_[cy + r * np.sin(th), cy]))
+    for _ in range(40):
+        n = int(rng.integers(3, 60))
+        sets.append((rng.normal(size=n), rng.normal(size=n)))
+    g = rng.integers(0, 4, (30, 2)).astype(float)  # repeated and collinear grid points
+    sets.append((g[:, 0], g[:, 1]))
+    for px, py in sets:
+        order = lex_order(px, py)
+        keys = list(zip(px[order], py[order], strict=True))
+        assert keys == sorted(keys)
+        h = convex_hull(px, py)
+        ref = ConvexHull(np.column_stack([px, py]))
+        pts = set(zip(px.tolist(), py.tolist(), strict=True))
+        assert all(tuple(v) in pts for v in h.tolist())  # vertices are input points
+        got = Polygon(h)
+        assert got.is_valid and got.exterior.is_ccw
+        assert abs(got.area - ref.volume) <= 1e-12 * ref.volume  # qhull: volume is area
+    assert convex_hull(np.linspace(0, 1, 9), 2 * np.linspace(0, 1, 9)).shape[0] == 2  # a line
+    g = sets[-1]
+    assert convex_hull(*g).shape[0] == len(ConvexHull(np.column_stack(g)).vertices)
 
 
 def test_stock_area_point_location_and_convex_removal():

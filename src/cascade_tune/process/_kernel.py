@@ -43,7 +43,7 @@ from .._jit import njit
 from .forces import kienzle_tooth_force
 
 __all__ = ["process_step", "run_block", "build_bins", "segment_distances", "convex_hull",
-           "fan_hulls", "WPAR_SIZE"]
+           "hull_into", "lex_order", "fan_hulls", "WPAR_SIZE"]
 
 WPAR_SIZE = 8
 _TWO_PI = 2.0 * math.pi
@@ -292,19 +292,88 @@ def _cross(ox, oy, ax, ay, bx, by):
     return (ax - ox) * (by - oy) - (ay - oy) * (bx - ox)
 
 
+@njit(cache=True, inline="always")
+def _before(px, py, a, b):
+    """Point ``a`` before point ``b`` in (x, y) order."""
+    return px[a] < px[b] or (px[a] == px[b] and py[a] < py[b])
+
+
 @njit(cache=True)
-def convex_hull(px, py):
-    """Convex hull (Andrew's monotone chain, 1979) of the points; (k, 2) CCW, not closed.
+def lex_order(px, py):
+    """Indices that sort the points by (x, y): a natural merge sort (Knuth, TAOCP vol. 3,
+    5.2.4), the input's monotone runs (descending ones reversed) merged pairwise.
+
+    ``O(n log r)`` for ``r`` runs: the points of a tooth's sweep (edge tips along an arc,
+    the TCP along the path) come in a few monotone runs, so the sort is about linear.
+    """
+    n = px.size
+    a = np.arange(n)
+    starts = np.empty(n + 1, dtype=np.int64)
+    nr = 0
+    i = 0
+    while i < n:
+        starts[nr] = i
+        nr += 1
+        j = i + 1
+        if j < n and _before(px, py, j, i):  # strictly descending run: reverse it
+            while j < n and _before(px, py, j, j - 1):
+                j += 1
+            lo = i
+            hi = j - 1
+            while lo < hi:
+                t = a[lo]
+                a[lo] = a[hi]
+                a[hi] = t
+                lo += 1
+                hi -= 1
+        else:
+            while j < n and not _before(px, py, j, j - 1):
+                j += 1
+        i = j
+    starts[nr] = n
+    b = np.empty(n, dtype=np.int64)
+    while nr > 1:
+        m = 0
+        for r in range(0, nr, 2):
+            lo = starts[r]
+            mid = starts[r + 1]
+            hi = starts[r + 2] if r + 2 <= nr else mid
+            p = lo
+            q = mid
+            w = lo
+            while p < mid and q < hi:
+                if _before(px, py, a[q], a[p]):
+                    b[w] = a[q]
+                    q += 1
+                else:
+                    b[w] = a[p]
+                    p += 1
+                w += 1
+            while p < mid:
+                b[w] = a[p]
+                p += 1
+                w += 1
+            while q < hi:
+                b[w] = a[q]
+                q += 1
+                w += 1
+            starts[m] = lo
+            m += 1
+        starts[m] = n
+        a, b = b, a
+        nr = m
+    return a
+
+
+@njit(cache=True)
+def hull_into(px, py, hx, hy):
+    """Convex hull (Andrew's monotone chain, 1979) of the points into ``hx, hy`` (length
+    ``>= 2 n + 1``); returns the number ``k`` of vertices, CCW, not closed.
 
     Collinear points are dropped. Used for the sweep polygons (docs/model.md §2.7).
     """
     n = px.size
-    # stable lexicographic sort by (x, y): sort by y first, then stable by x
-    o1 = np.argsort(py, kind="mergesort")
-    o2 = np.argsort(px[o1], kind="mergesort")
-    order = o1[o2]
-    hx = np.empty(2 * n + 1)
-    hy = np.empty(2 * n + 1)
+    order = lex_order(px, py)
     k = 0
     for i in range(n):
         x = px[order[i]]
@@ -323,8 +392,17 @@ def convex_hull(px, py):
         hx[k] = x
         hy[k] = y
         k += 1
-    k -= 1  # last point equals the first
-    out = np.empty((max(k, 0), 2))
+    return max(k - 1, 0)  # the last point equals the first
+
+
+@njit(cache=True)
+def convex_hull(px, py):
+    """Convex hull of the points (:func:`hull_into`) as a (k, 2) array, CCW, not closed."""
+    n = px.size
+    hx = np.empty(2 * n + 1)
+    hy = np.empty(2 * n + 1)
+    k = hull_into(px, py, hx, hy)
+    out = np.empty((k, 2))
     for i in range(k):
         out[i, 0] = hx[i]
         out[i, 1] = hy[i]

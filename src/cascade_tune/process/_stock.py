@@ -41,7 +41,7 @@ import math
 import numpy as np
 
 from .._jit import njit
-from ._kernel import convex_hull
+from ._kernel import hull_into
 from .forces import kienzle_tooth_force
 from .tool_kernel import tip_path_convex
 
@@ -103,23 +103,24 @@ def _overlaps(line, n, lo, hi):
 
 
 @njit(cache=True)
-def _subtract(line, n, lo, hi, cap):
-    """Remove [lo, hi] from the sorted intervals of ``line``; returns the new count, or -1
-    if a split exceeds the capacity ``cap``."""
-    if n == 0 or hi <= line[0] or lo >= line[2 * n - 1]:
+def _subtract(rows, i, n, lo, hi, cap):
+    """Remove [lo, hi] from the ``n`` sorted intervals of line ``rows[i]``; returns the new
+    count, or -1 if a split exceeds the capacity ``cap``. (The line is indexed in place: a
+    view of the row per call costs the reference counting of a new array.)"""
+    if n == 0 or hi <= rows[i, 0] or lo >= rows[i, 2 * n - 1]:
         return n
     # first interval ending after lo
     k0 = 0
-    while k0 < n and line[2 * k0 + 1] <= lo:
+    while k0 < n and rows[i, 2 * k0 + 1] <= lo:
         k0 += 1
-    if k0 == n or line[2 * k0] >= hi:
+    if k0 == n or rows[i, 2 * k0] >= hi:
         return n
     # last interval starting before hi
     k1 = k0
-    while k1 + 1 < n and line[2 * (k1 + 1)] < hi:
+    while k1 + 1 < n and rows[i, 2 * (k1 + 1)] < hi:
         k1 += 1
-    a0 = line[2 * k0]
-    b1 = line[2 * k1 + 1]
+    a0 = rows[i, 2 * k0]
+    b1 = rows[i, 2 * k1 + 1]
     keep_left = a0 < lo
     keep_right = b1 > hi
     n_new = (1 if keep_left else 0) + (1 if keep_right else 0)
@@ -130,20 +131,20 @@ def _subtract(line, n, lo, hi, cap):
     if delta != 0:  # shift the tail
         if delta > 0:
             for q in range(n - 1, k1, -1):
-                line[2 * (q + delta)] = line[2 * q]
-                line[2 * (q + delta) + 1] = line[2 * q + 1]
+                rows[i, 2 * (q + delta)] = rows[i, 2 * q]
+                rows[i, 2 * (q + delta) + 1] = rows[i, 2 * q + 1]
         else:
             for q in range(k1 + 1, n):
-                line[2 * (q + delta)] = line[2 * q]
-                line[2 * (q + delta) + 1] = line[2 * q + 1]
+                rows[i, 2 * (q + delta)] = rows[i, 2 * q]
+                rows[i, 2 * (q + delta) + 1] = rows[i, 2 * q + 1]
     w = k0
     if keep_left:
-        line[2 * w] = a0
-        line[2 * w + 1] = lo
+        rows[i, 2 * w] = a0
+        rows[i, 2 * w + 1] = lo
         w += 1
     if keep_right:
-        line[2 * w] = hi
-        line[2 * w + 1] = b1
+        rows[i, 2 * w] = hi
+        rows[i, 2 * w + 1] = b1
     return n + delta
 
 
@@ -154,7 +155,7 @@ def cut_line(iv, cnt, lay, fam, i, lo, hi, cap):
     n = cnt[lay, fam, i]
     if n == 0:
         return True
-    nn = _subtract(iv[lay, fam, i], n, lo, hi, cap)
+    nn = _subtract(iv[lay, fam], i, n, lo, hi, cap)
     if nn < 0:
         return False
     cnt[lay, fam, i] = nn
@@ -432,11 +433,39 @@ def disc_has_material(iv, cnt, gp, lay, cx, cy, rad):
 # ------------------------------------------------------------------------------------
 
 
+@njit(cache=True, inline="always")
+def _chain_u(pu, pv, m, start, stop, step, i0, i1, v0, s, ph, out):
+    """``u`` at the lines ``i0 .. i1`` (into ``out[i - i0]``) of the polygon chain from
+    vertex ``start`` to ``stop`` (index step +1 or -1 mod m, ``v`` not decreasing): on
+    line ``v``, the edge ``p -> n`` with ``v(p) < v <= v(n)`` (the first edge from ``v(p)``
+    on); lines above the chain get ``u(stop)``."""
+    i = i0
+    p = start
+    while p != stop and i <= i1:
+        n = (p + step) % m
+        dv = pv[n] - pv[p]
+        g = (pu[n] - pu[p]) / dv if dv > 0.0 else 0.0
+        while i <= i1:
+            v = v0 + (i + ph) * s
+            if v > pv[n]:
+                break
+            out[i - i0] = pu[p] + g * (v - pv[p])
+            i += 1
+        p = n
+    while i <= i1:
+        out[i - i0] = pu[stop]
+        i += 1
+
+
 @njit(cache=True)
-def _remove_convex_family(iv, cnt, lay, fam, nl, v0, s, ph, cap, pu, pv):
-    """Subtract the convex polygon (vertices ``pu, pv`` in family coordinates, in order) from
-    every line of one family it crosses. Returns False on capacity overflow."""
-    m = pu.size
+def _remove_convex_family(ivf, cntf, nl, v0, s, ph, cap, pu, pv, m):
+    """Subtract the convex polygon (its ``m`` vertices ``pu, pv`` in family coordinates, in
+    order) from every line of one family it crosses; ``ivf, cntf`` are the family's lines
+    (``iv[lay, fam], cnt[lay, fam]``). Returns False on capacity overflow.
+
+    A scan line: ``u`` on both chains from the lowest vertex to the highest at every line
+    (:func:`_chain_u`), then ``[lo, hi]`` cut from each line whose material reaches into it.
+    """
     ib = 0
     it = 0
     for k in range(m):
@@ -450,49 +479,51 @@ def _remove_convex_family(iv, cnt, lay, fam, nl, v0, s, ph, cap, pu, pv):
         i0 = 0
     if i1 > nl - 1:
         i1 = nl - 1
-    # two chains from the bottom vertex to the top one: forward (c1) and backward (c2)
-    p1 = ib
-    p2 = ib
+    if i1 < i0:
+        return True
+    ua = np.empty(i1 - i0 + 1)
+    ub = np.empty(i1 - i0 + 1)
+    _chain_u(pu, pv, m, ib, it, 1, i0, i1, v0, s, ph, ua)       # forward chain
+    _chain_u(pu, pv, m, ib, it, m - 1, i0, i1, v0, s, ph, ub)   # backward chain
     for i in range(i0, i1 + 1):
-        v = v0 + (i + ph) * s
-        n1 = (p1 + 1) % m
-        while p1 != it and pv[n1] < v:
-            p1 = n1
-            n1 = (p1 + 1) % m
-        n2 = (p2 - 1) % m
-        while p2 != it and pv[n2] < v:
-            p2 = n2
-            n2 = (p2 - 1) % m
-        # u on each chain at v
-        if p1 == it:
-            u1 = pu[it]
-        else:
-            dvv = pv[n1] - pv[p1]
-            u1 = pu[p1] if dvv <= 0.0 else pu[p1] + (pu[n1] - pu[p1]) * (v - pv[p1]) / dvv
-        if p2 == it:
-            u2 = pu[it]
-        else:
-            dvv = pv[n2] - pv[p2]
-            u2 = pu[p2] if dvv <= 0.0 else pu[p2] + (pu[n2] - pu[p2]) * (v - pv[p2]) / dvv
-        lo = min(u1, u2)
-        hi = max(u1, u2)
-        if hi <= lo:
+        lo = min(ua[i - i0], ub[i - i0])
+        hi = max(ua[i - i0], ub[i - i0])
+        n = cntf[i]
+        if hi <= lo or n == 0:
             continue
-        if not cut_line(iv, cnt, lay, fam, i, lo, hi, cap):
+        if hi <= ivf[i, 0] or lo >= ivf[i, 2 * n - 1]:
+            continue
+        q = 0  # the first interval ending after lo: none, or starting at hi or later, is air
+        while ivf[i, 2 * q + 1] <= lo:
+            q += 1
+        if ivf[i, 2 * q] >= hi:
+            continue
+        nn = _subtract(ivf, i, n, lo, hi, cap)
+        if nn < 0:
             return False
+        cntf[i] = nn
     return True
+
+
+@njit(cache=True)
+def _remove_hull(iv, cnt, gp, lay, hx, hy, m):
+    """Subtract the convex polygon of the ``m`` vertices ``hx, hy`` (in order) from layer
+    ``lay``, both families. Returns False on capacity overflow."""
+    cap = int(gp[6])
+    s = gp[2]
+    ph = gp[5]
+    ok = _remove_convex_family(iv[lay, 0], cnt[lay, 0], int(gp[3]), gp[1], s, ph, cap,
+                               hx, hy, m)
+    ok2 = _remove_convex_family(iv[lay, 1], cnt[lay, 1], int(gp[4]), gp[0], s, ph, cap,
+                                hy, hx, m)
+    return ok and ok2
 
 
 @njit(cache=True)
 def remove_convex(iv, cnt, gp, lay, px, py):
     """Subtract the convex polygon ``(px, py)`` (vertices in order) from layer ``lay``, both
     families. Returns False on capacity overflow."""
-    cap = int(gp[6])
-    s = gp[2]
-    ph = gp[5]
-    ok = _remove_convex_family(iv, cnt, lay, 0, int(gp[3]), gp[1], s, ph, cap, px, py)
-    ok2 = _remove_convex_family(iv, cnt, lay, 1, int(gp[4]), gp[0], s, ph, cap, py, px)
-    return ok and ok2
+    return _remove_hull(iv, cnt, gp, lay, px, py, px.size)
 
 
 @njit(cache=True)
@@ -528,11 +559,12 @@ def remove_fan(iv, cnt, gp, lay, x, y, psi, k0, k1, phi0_j, r_j, depth):
             th = psi[k] + phi0_j
             px[n + q] = x[k] + ri * math.cos(th)
             py[n + q] = y[k] + ri * math.sin(th)
-    h = convex_hull(px, py)
-    if h.shape[0] < 3:
+    hx = np.empty(2 * m + 1)
+    hy = np.empty(2 * m + 1)
+    h = hull_into(px, py, hx, hy)
+    if h < 3:
         return True
-    return remove_convex(iv, cnt, gp, lay, np.ascontiguousarray(h[:, 0]),
-                         np.ascontiguousarray(h[:, 1]))
+    return _remove_hull(iv, cnt, gp, lay, hx, hy, h)
 
 
 @njit(cache=True)
