@@ -69,37 +69,38 @@ DEPTH_MARGIN = 1.5
 
 
 @njit(cache=True, inline="always")
-def _find(line, n, u):
-    """Index of the interval of ``line`` (n intervals) containing ``u``, else -1."""
+def _find(iv, lay, fam, i, n, u):
+    """Index of the interval of line ``iv[lay, fam, i]`` (n intervals) containing ``u``, else
+    -1. (Lines are indexed in place, as in :func:`_subtract`.)"""
     lo = 0
     hi = n - 1
     k = -1
     while lo <= hi:  # last interval with a <= u
         m = (lo + hi) >> 1
-        if line[2 * m] <= u:
+        if iv[lay, fam, i, 2 * m] <= u:
             k = m
             lo = m + 1
         else:
             hi = m - 1
-    if k >= 0 and u <= line[2 * k + 1]:
+    if k >= 0 and u <= iv[lay, fam, i, 2 * k + 1]:
         return k
     return -1
 
 
 @njit(cache=True, inline="always")
-def _overlaps(line, n, lo, hi):
-    """Does any interval of ``line`` overlap [lo, hi] (open overlap)?"""
+def _overlaps(iv, lay, fam, i, n, lo, hi):
+    """Does any interval of line ``iv[lay, fam, i]`` overlap [lo, hi] (open overlap)?"""
     a = 0
     b = n - 1
     k = -1
     while a <= b:  # last interval with start < hi
         m = (a + b) >> 1
-        if line[2 * m] < hi:
+        if iv[lay, fam, i, 2 * m] < hi:
             k = m
             a = m + 1
         else:
             b = m - 1
-    return k >= 0 and line[2 * k + 1] > lo
+    return k >= 0 and iv[lay, fam, i, 2 * k + 1] > lo
 
 
 @njit(cache=True)
@@ -200,8 +201,9 @@ def _clip_piece(eu, du, w0, dw, wa, wb, a0, a1, b0, b1, t0, t1):
 
 
 @njit(cache=True)
-def _strip_pass(la, na, lb, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur, tol):
-    """One pass over the pieces of a strip (module docstring): the largest ray parameter
+def _strip_pass(rows, ia, na, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur, tol):
+    """One pass over the pieces of the strip between lines ``rows[ia]`` and ``rows[ia + 1]``
+    (``na``, ``nb`` intervals; module docstring): the largest ray parameter
     ``tout`` of a piece whose interval ``[tin, tout]`` holds ``cur`` (within ``tol``).
 
     Returns ``(best, best_is_cap, has_cap)``; ``best = cur`` if no piece holds ``cur``."""
@@ -209,12 +211,12 @@ def _strip_pass(la, na, lb, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur, t
     best_cap = False
     has_cap = False
     for p in range(na):
-        a = la[2 * p]
-        b = la[2 * p + 1]
+        a = rows[ia, 2 * p]
+        b = rows[ia, 2 * p + 1]
         matched = False
         for q in range(nb):
-            c = lb[2 * q]
-            d = lb[2 * q + 1]
+            c = rows[ia + 1, 2 * q]
+            d = rows[ia + 1, 2 * q + 1]
             if c <= b and a <= d:
                 matched = True
                 if min(a, c) > umax or max(b, d) < umin:
@@ -231,11 +233,11 @@ def _strip_pass(la, na, lb, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur, t
                 best = x1
                 best_cap = True
     for q in range(nb):
-        c = lb[2 * q]
-        d = lb[2 * q + 1]
+        c = rows[ia + 1, 2 * q]
+        d = rows[ia + 1, 2 * q + 1]
         matched = False
         for p in range(na):
-            if c <= la[2 * p + 1] and la[2 * p] <= d:
+            if c <= rows[ia, 2 * p + 1] and rows[ia, 2 * p] <= d:
                 matched = True
                 break
         if not matched and not (c > umax or d < umin):
@@ -263,8 +265,7 @@ def _strip_reach(iv, cnt, lay, fam, i, nl, eu, du, ev, dv, v0, s, ph, t_lo, t_hi
     dw = dv / s
     na = cnt[lay, fam, i] if 0 <= i < nl else 0
     nb = cnt[lay, fam, i + 1] if 0 <= i + 1 < nl else 0
-    la = iv[lay, fam, i] if na > 0 else iv[lay, fam, 0]
-    lb = iv[lay, fam, i + 1] if nb > 0 else iv[lay, fam, 0]
+    rows = iv[lay, fam]
     ua = eu + du * ts_lo
     ub = eu + du * ts_hi
     umin = min(ua, ub)
@@ -277,7 +278,7 @@ def _strip_reach(iv, cnt, lay, fam, i, nl, eu, du, ev, dv, v0, s, ph, t_lo, t_hi
     cap_end = False
     has_cap = False
     while True:
-        best, bcap, hc = _strip_pass(la, na, lb, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi,
+        best, bcap, hc = _strip_pass(rows, i, na, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi,
                                      cur, tol)
         has_cap = has_cap or hc
         if best <= cur:
@@ -312,8 +313,8 @@ def _walk(iv, cnt, gp, lay, fam, ex, ey, dx, dy, r):
     i = int(math.floor(fv))
     n_i = cnt[lay, fam, i] if 0 <= i < nl else 0
     n_j = cnt[lay, fam, i + 1] if 0 <= i + 1 < nl else 0
-    if (n_i == 0 or _find(iv[lay, fam, i], n_i, eu) < 0) and (
-            n_j == 0 or _find(iv[lay, fam, i + 1], n_j, eu) < 0):
+    if (n_i == 0 or _find(iv, lay, fam, i, n_i, eu) < 0) and (
+            n_j == 0 or _find(iv, lay, fam, i + 1, n_j, eu) < 0):
         return 0.0, False
     t = 0.0
     first = True
@@ -379,8 +380,8 @@ def point_in_material(iv, cnt, gp, lay, px, py):
     i = int(math.floor(fv))
     n_i = cnt[lay, 0, i] if 0 <= i < nl else 0
     n_j = cnt[lay, 0, i + 1] if 0 <= i + 1 < nl else 0
-    if (n_i == 0 or _find(iv[lay, 0, i], n_i, px) < 0) and (
-            n_j == 0 or _find(iv[lay, 0, i + 1], n_j, px) < 0):
+    if (n_i == 0 or _find(iv, lay, 0, i, n_i, px) < 0) and (
+            n_j == 0 or _find(iv, lay, 0, i + 1, n_j, px) < 0):
         return False
     inside, _, _ = _strip_reach(iv, cnt, lay, 0, i, nl, px, 1.0, py, 0.0, v0, s, ph,
                                 0.0, s, 0.0, s)
@@ -423,7 +424,7 @@ def disc_has_material(iv, cnt, gp, lay, cx, cy, rad):
         if c2 <= 0.0:
             continue
         c = math.sqrt(c2)
-        if _overlaps(iv[lay, 0, i], n, cx - c, cx + c):
+        if _overlaps(iv, lay, 0, i, n, cx - c, cx + c):
             return True
     return False
 
