@@ -107,6 +107,14 @@ def signal_names(chain_names) -> list[str]:
 
 
 # ------------------------------------------------------------------ compiled step
+@njit(cache=True, inline="always")
+def _due(k, period):
+    """Is step ``k`` a sample instant of a loop sampled every ``period`` steps? (A period of
+    one step, the current and usually the speed loop, needs no integer division.)"""
+    n = int(period)
+    return n <= 1 or k % n == 0
+
+
 @njit(cache=True)
 def _controller(k, x, cs, x_ref, v_ref, cp, N):
     """Position P, speed PI, current PI at their sample instants (module docstring)."""
@@ -115,19 +123,19 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
     w = x[2 + N]
     mode = cp[CP_speed_mode]
     if mode > 1.5:  # torque-controlled drive: the set-point is the torque M* itself
-        if k % int(cp[CP_ns]) == 0:
+        if _due(k, cp[CP_ns]):
             M = min(max(x_ref, -cp[CP_Mmax]), cp[CP_Mmax])
             cs[CS_Mref] = M
             cs[CS_iqref] = M / cp[CP_kT]
             cs[CS_sat] = 0.0 if M == x_ref else (1.0 if M > 0 else -1.0)
     elif mode > 0.5:  # speed-controlled drive: the set-point is omega* itself
         cs[CS_wref] = x_ref
-    elif k % int(cp[CP_np]) == 0:
+    elif _due(k, cp[CP_np]):
         i_fb = 2 + N - 1 if cp[CP_fbtab] > 0.5 else 2
         ex = x_ref - r * measured_angle(x[i_fb], cp)
         cs[CS_ex] = ex
         cs[CS_wref] = (cp[CP_kv] * ex + cp[CP_kffv] * v_ref) / r
-    if mode < 1.5 and k % int(cp[CP_ns]) == 0:
+    if mode < 1.5 and _due(k, cp[CP_ns]):
         w_m = measured_speed(x[2], w, cp[CP_Ts], cp, cs)
         wf = cs[CS_wf] + cp[CP_alpha] * (w_m - cs[CS_wf])
         cs[CS_wf] = wf
@@ -147,7 +155,7 @@ def _controller(k, x, cs, x_ref, v_ref, cp, N):
         cs[CS_Mref] = M
         cs[CS_iqref] = M / cp[CP_kT]
         cs[CS_sat] = sat
-    if k % int(cp[CP_nc]) == 0:
+    if _due(k, cp[CP_nc]):
         i_d, i_q = measured_currents(k, x[0], x[1], p * measured_angle(x[2], cp), cp)
         we = p * w
         ed = -i_d
@@ -266,7 +274,10 @@ def _record(rec, x, x_old, cs, u, x_ref, F_L, pk, J, cp, N):
     rec[b + 15] = cs[CS_Iq]
 
 
-@njit(cache=True)
+# fastmath: fused multiply-adds, reordered sums (the 8 x 8 matrix-vector products of the
+# ETD2 step vectorise) and reciprocals; no finite-math flags, so _diverged still sees NaN/inf.
+# Results move by ~1e-12 relative; the step costs ~0.9x.
+@njit(cache=True, fastmath={"contract", "reassoc", "arcp"})
 def axis_step(k, x, cs, x_ref, v_ref, F_L, pk, J, kk, d, Phi, G0, G1, cp, work, rec):
     """One fixed step of the controlled axis (controllers at step k, then plant over dt).
 
