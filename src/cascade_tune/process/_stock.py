@@ -116,6 +116,13 @@ def _subtract(rows, i, n, lo, hi, cap):
         k0 += 1
     if k0 == n or rows[i, 2 * k0] >= hi:
         return n
+    return _cut_from(rows, i, n, k0, lo, hi, cap)
+
+
+@njit(cache=True, inline="always")
+def _cut_from(rows, i, n, k0, lo, hi, cap):
+    """:func:`_subtract` once ``k0``, the first interval ending after ``lo``, is known to
+    start before ``hi``."""
     # last interval starting before hi
     k1 = k0
     while k1 + 1 < n and rows[i, 2 * (k1 + 1)] < hi:
@@ -499,7 +506,7 @@ def _remove_convex_family(ivf, cntf, nl, v0, s, ph, cap, pu, pv, m):
             q += 1
         if ivf[i, 2 * q] >= hi:
             continue
-        nn = _subtract(ivf, i, n, lo, hi, cap)
+        nn = _cut_from(ivf, i, n, q, lo, hi, cap)
         if nn < 0:
             return False
         cntf[i] = nn
