@@ -48,7 +48,7 @@ from .experiment import Experiment, check_run_size
 from .params import GAIN_KEYS
 from .process import MillingProcess, ProcessError, ReferenceProcess, _kernel, _stock, process_step
 from .process._precut import CHORD_TOL, precut_end, precut_range, sweep_disc
-from .process._stock import check_step, end_block, stock_step
+from .process._stock import check_step, end_block, stock_step, tooth_directions
 from .process.accuracy import path_meta
 from .process.milling import (
     ENGINES,
@@ -129,6 +129,7 @@ def _cosim_loop(k0, k1, nblock, on_stock, xr, vxr, yr, vyr, zr, psi, spin, mode,
     for j in range(r_tooth.size):
         r_max = max(r_max, r_tooth[j])
     kb = k0
+    cph, sph = tooth_directions(phi0)
     for k in range(k0, k1):
         tx, ty = _tcp_at(ideal, xr[k], yr[k], xX, cpX, NX, xY, cpY, NY, tq, tp, defl, k)
         tcp[k, 0] = tx
@@ -136,7 +137,7 @@ def _cosim_loop(k0, k1, nblock, on_stock, xr, vxr, yr, vyr, zr, psi, spin, mode,
         if on_stock:
             fx, fy, fl = stock_step(k, tx, ty, zr[k], psi[k], spin[k], iv, cnt, gp, zb, zt,
                                     ap_fixed, phi0, r_tooth, coef, H[k], FT[k], first, last,
-                                    depth)
+                                    depth, cph, sph)
             st = check_step(k, tx, ty, zr[k], zr[k - 1] if k > 0 else zr[k], mode[k], iv, cnt,
                             gp, zb, zt, ap_fixed, r_max, fl)
             if st != 0:

@@ -45,7 +45,7 @@ from ._kernel import hull_into
 from .forces import kienzle_tooth_force
 from .tool_kernel import tip_path_convex
 
-__all__ = ["stock_step", "remove_fan", "disc_has_material", "point_in_material",
+__all__ = ["stock_step", "tooth_directions", "remove_fan", "disc_has_material", "point_in_material",
            "line_intervals", "end_block", "run_process", "GP_SIZE",
            "ST_OK", "ST_NOCUT", "ST_PLUNGE", "ST_OVERFLOW"]
 
@@ -639,8 +639,14 @@ def end_block(iv, cnt, gp, x, y, psi, kb, ke, phi0, r_tooth, first, last, carry,
 
 
 @njit(cache=True)
+def tooth_directions(phi0):
+    """``(cos phi0, sin phi0)`` of the teeth, for :func:`stock_step`."""
+    return np.cos(phi0), np.sin(phi0)
+
+
+@njit(cache=True)
 def stock_step(k, tx, ty, tz, psi, spin_dir, iv, cnt, gp, zb, zt, ap_fixed, phi0, r_tooth,
-               coef, h_out, f_out, first, last, depth):
+               coef, h_out, f_out, first, last, depth, cph, sph):
     """One process step against the layered stock: chips, forces, engagement bookkeeping.
 
     Parameters
@@ -663,6 +669,9 @@ def stock_step(k, tx, ty, tz, psi, spin_dir, iv, cnt, gp, zb, zt, ap_fixed, phi0
         In/out: engagement range of each tooth and layer in the current block.
     depth : float64[L, Z]
         In/out: the largest chip along the ray (m) of each tooth and layer in the block.
+    cph, sph : float64[Z]
+        ``cos`` and ``sin`` of ``phi0`` (:func:`tooth_directions`): tooth ``j`` points along
+        ``(cos psi, sin psi)`` turned by ``phi0[j]``, one ``sincos`` per step for all teeth.
 
     Returns
     -------
@@ -679,6 +688,8 @@ def stock_step(k, tx, ty, tz, psi, spin_dir, iv, cnt, gp, zb, zt, ap_fixed, phi0
     flags = 0
     fx_tot = 0.0
     fy_tot = 0.0
+    c_psi = math.cos(psi)
+    s_psi = math.sin(psi)
     for lay in range(nlay):
         if ap_fixed > 0.0:
             a_p = ap_fixed
@@ -691,9 +702,8 @@ def stock_step(k, tx, ty, tz, psi, spin_dir, iv, cnt, gp, zb, zt, ap_fixed, phi0
         if _centre_in_material(iv, cnt, gp, lay, tx, ty):
             flags |= 2
         for j in range(z):
-            th = psi + phi0[j]
-            c = math.cos(th)
-            sn = math.sin(th)
+            c = c_psi * cph[j] - s_psi * sph[j]   # cos(psi + phi0_j)
+            sn = s_psi * cph[j] + c_psi * sph[j]  # sin(psi + phi0_j)
             r = r_tooth[j]
             h_r = _ray_chip(iv, cnt, gp, lay, tx + r * c, ty + r * sn, -c, -sn, r)
             if h_r <= 0.0:
@@ -756,10 +766,11 @@ def run_process(k0, k1, x, y, z, psi, spin, mode, nblock, iv, cnt, gp, zb, zt, a
     for j in range(r_tooth.size):
         r_max = max(r_max, r_tooth[j])
     kb = k0
+    cph, sph = tooth_directions(phi0)
     for k in range(k0, k1):
         fx, fy, fl = stock_step(k, x[k], y[k], z[k], psi[k], spin[k], iv, cnt, gp, zb, zt,
                                 ap_fixed, phi0, r_tooth, coef, H[k], FT[k], first, last,
-                                depth)
+                                depth, cph, sph)
         F[k, 0] = fx
         F[k, 1] = fy
         st = check_step(k, x[k], y[k], z[k], z[k - 1] if k > 0 else z[k], mode[k], iv, cnt,
