@@ -130,6 +130,7 @@ def _cosim_loop(k0, k1, nblock, on_stock, xr, vxr, yr, vyr, zr, psi, spin, mode,
         r_max = max(r_max, r_tooth[j])
     kb = k0
     cph, sph = tooth_directions(phi0)
+    k_rem = (k0 // nblock + 1) * nblock  # the next removal: (k + 1) % nblock == 0
     for k in range(k0, k1):
         tx, ty = _tcp_at(ideal, xr[k], yr[k], xX, cpX, NX, xY, cpY, NY, tq, tp, defl, k)
         tcp[k, 0] = tx
@@ -160,11 +161,14 @@ def _cosim_loop(k0, k1, nblock, on_stock, xr, vxr, yr, vyr, zr, psi, spin, mode,
             if axis_step(k, xY, csY, yr[k], vyr[k], fy, pkY, JY, kY, dY, PhiY,
                          G0Y, G1Y, cpY, wY, recY[k]):
                 return k, 3
-        if on_stock and ((k + 1) % nblock == 0 or k + 1 == k1):
-            if not end_block(iv, cnt, gp, tcp[:, 0], tcp[:, 1], psi, kb, k + 1, phi0,
-                             r_tooth, first, last, carry, depth, split):
-                return k, _stock.ST_OVERFLOW
-            kb = k + 1
+        if k + 1 == k_rem or k + 1 == k1:
+            if k + 1 == k_rem:
+                k_rem += nblock
+            if on_stock:
+                if not end_block(iv, cnt, gp, tcp[:, 0], tcp[:, 1], psi, kb, k + 1, phi0,
+                                 r_tooth, first, last, carry, depth, split):
+                    return k, _stock.ST_OVERFLOW
+                kb = k + 1
     return k1, 0
 
 

@@ -767,6 +767,7 @@ def run_process(k0, k1, x, y, z, psi, spin, mode, nblock, iv, cnt, gp, zb, zt, a
         r_max = max(r_max, r_tooth[j])
     kb = k0
     cph, sph = tooth_directions(phi0)
+    k_rem = (k0 // nblock + 1) * nblock  # the next removal: (k + 1) % nblock == 0
     for k in range(k0, k1):
         fx, fy, fl = stock_step(k, x[k], y[k], z[k], psi[k], spin[k], iv, cnt, gp, zb, zt,
                                 ap_fixed, phi0, r_tooth, coef, H[k], FT[k], first, last,
@@ -777,7 +778,9 @@ def run_process(k0, k1, x, y, z, psi, spin, mode, nblock, iv, cnt, gp, zb, zt, a
                         gp, zb, zt, ap_fixed, r_max, fl)
         if st != ST_OK:
             return k, st
-        if (k + 1) % nblock == 0 or k + 1 == k1:
+        if k + 1 == k_rem or k + 1 == k1:
+            if k + 1 == k_rem:
+                k_rem += nblock
             if not end_block(iv, cnt, gp, x, y, psi, kb, k + 1, phi0, r_tooth, first, last,
                              carry, depth):
                 return k, ST_OVERFLOW
