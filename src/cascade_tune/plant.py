@@ -144,21 +144,34 @@ def axis_plant(axis: Axis, rigid: bool = False) -> AxisPlant:
     )
 
 
+@njit(cache=True, inline="always")
+def _tanh_real(x):
+    """``tanh x = expm1(2x) / (expm1(2x) + 2)`` for ``|x| <= 20``, ``sign x`` beyond (where
+    ``1 - |tanh x| < 1e-17``): within 4e-16 of libm's ``tanh`` and ~1.6x cheaper in the
+    drive step, which takes four per axis and step (the friction of :func:`_derivative`)."""
+    if x > 20.0:
+        return 1.0
+    if x < -20.0:
+        return -1.0
+    e = math.expm1(2.0 * x)
+    return e / (e + 2.0)
+
+
 def _tanh(z):
     """``tanh`` of a real or complex scalar, usable inside the kernels.
 
-    In compiled code the real version is ``math.tanh`` and the complex one ``cmath.tanh``
-    (numba's ``np.tanh`` drops the tiny imaginary part of a complex step and overflows to
-    NaN for large real parts), so :func:`_derivative` runs on both.
+    In compiled code the real version is :func:`_tanh_real` and the complex one
+    ``cmath.tanh`` (numba's ``np.tanh`` drops the tiny imaginary part of a complex step and
+    overflows to NaN for large real parts), so :func:`_derivative` runs on both.
     """
-    return cmath.tanh(z) if isinstance(z, complex) else math.tanh(z)
+    return cmath.tanh(z) if isinstance(z, complex) else _tanh_real.py_func(z)
 
 
 @overload(_tanh)
 def _tanh_overload(z):
     if isinstance(z, types.Complex):
         return lambda z: cmath.tanh(z)
-    return lambda z: math.tanh(z)
+    return lambda z: _tanh_real(z)
 
 
 @njit(cache=True, inline="always")
