@@ -177,12 +177,17 @@ def cut_line(iv, cnt, lay, fam, i, lo, hi, cap):
 
 @njit(cache=True, inline="always")
 def _clip_side(alpha, beta, t0, t1):
-    """Restrict [t0, t1] to alpha + beta t >= 0."""
-    if beta == 0.0:
-        if alpha < 0.0:
-            return 1.0, 0.0  # empty
+    """Restrict [t0, t1] to alpha + beta t >= 0 (empty: t0 > t1). The side is tested at both
+    ends first: only a side that crosses the interval costs a division."""
+    if t0 > t1:
         return t0, t1
-    t = -alpha / beta
+    g0 = alpha + beta * t0
+    g1 = alpha + beta * t1
+    if g0 >= 0.0 and g1 >= 0.0:
+        return t0, t1
+    if g0 < 0.0 and g1 < 0.0:
+        return 1.0, 0.0  # empty
+    t = -alpha / beta  # g0, g1 differ in sign: beta != 0
     if beta > 0.0:
         if t > t0:
             t0 = t
