@@ -182,3 +182,24 @@ def test_controller_integrators_are_recorded_and_hold_the_steady_torque(machine)
     g = ax.gains
     np.testing.assert_allclose(g.kp * r["I_w"] / g.ti, r["M_M"], rtol=1e-6)
     assert r.units["I_q"] == "A s"
+
+
+def test_kernel_tanh_matches_libm_over_the_range_and_saturates():
+    """The friction's tanh (expm1 form, sign beyond |x| 20) against libm's tanh: relative
+    error at the rounding level near 0 (where 1 - e^{2x} cancels in the naive form), absolute
+    beyond; exactly odd and exactly +-1 far out."""
+    import math
+
+    from numba import njit
+
+    from cascade_tune.plant import _tanh
+
+    f = njit(lambda x: _tanh(x))
+    xs = np.concatenate([np.geomspace(1e-300, 1e-3, 200), np.linspace(1e-3, 25.0, 2001),
+                         [19.999, 20.0, 20.001, 40.0, 1e300, np.inf]])
+    for x in xs:
+        got, ref = f(x), math.tanh(x)
+        assert abs(got - ref) <= 4e-16 * abs(ref), x
+        assert f(-x) == -got
+    assert f(0.0) == 0.0 and f(25.0) == 1.0 and f(-np.inf) == -1.0
+    assert _tanh(0.3) == f(0.3) and _tanh(0.3 + 0j) == np.tanh(0.3 + 0j)  # Python and complex

@@ -146,15 +146,15 @@ def axis_plant(axis: Axis, rigid: bool = False) -> AxisPlant:
 
 @njit(cache=True, inline="always")
 def _tanh_real(x):
-    """``tanh x = expm1(2x) / (expm1(2x) + 2)`` for ``|x| <= 20``, ``sign x`` beyond (where
-    ``1 - |tanh x| < 1e-17``): within 4e-16 of libm's ``tanh`` and ~1.6x cheaper in the
-    drive step, which takes four per axis and step (the friction of :func:`_derivative`)."""
-    if x > 20.0:
-        return 1.0
-    if x < -20.0:
-        return -1.0
-    e = math.expm1(2.0 * x)
-    return e / (e + 2.0)
+    """``tanh x = sign x · expm1(2|x|) / (expm1(2|x|) + 2)`` for ``|x| <= 20``, ``sign x``
+    beyond (where ``1 - |tanh x| < 1e-17``): odd, within 4e-16 of libm's ``tanh`` and ~1.6x
+    cheaper in the drive step, which takes four per axis and step (the friction of
+    :func:`_derivative`)."""
+    a = abs(x)
+    if a > 20.0:
+        return math.copysign(1.0, x)
+    e = math.expm1(2.0 * a)
+    return math.copysign(e / (e + 2.0), x)
 
 
 def _tanh(z):
