@@ -203,3 +203,23 @@ def test_kernel_tanh_matches_libm_over_the_range_and_saturates():
         assert f(-x) == -got
     assert f(0.0) == 0.0 and f(25.0) == 1.0 and f(-np.inf) == -1.0
     assert _tanh(0.3) == f(0.3) and _tanh(0.3 + 0j) == np.tanh(0.3 + 0j)  # Python and complex
+
+
+def test_discretise_memo_returns_fresh_copies_equal_to_the_expm():
+    """The memoised Van Loan discretisation: the same matrices as a direct expm, and a
+    caller's change to them does not reach the next caller."""
+    import scipy.linalg
+
+    from cascade_tune.drive import discretise
+
+    A = np.array([[0.0, 1.0], [-4.0e4, -20.0]])
+    dt = 1e-4
+    Phi, G0, G1 = discretise(A, dt)
+    assert np.allclose(Phi, scipy.linalg.expm(A * dt), rtol=1e-14, atol=0)
+    assert np.allclose(A @ G0, Phi - np.eye(2), rtol=1e-12, atol=1e-15)  # A G0 = Phi - I
+    Phi[:] = 0.0
+    G0[:] = 0.0
+    Phi2, G02, _ = discretise(A.copy(), dt)
+    assert np.allclose(Phi2, scipy.linalg.expm(A * dt), rtol=1e-14, atol=0)
+    assert np.any(G02 != 0.0) and Phi2.flags.writeable
+    assert not np.allclose(discretise(A, 2 * dt)[0], Phi2)  # dt is part of the key

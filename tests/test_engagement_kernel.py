@@ -188,6 +188,21 @@ def test_convex_hull_equals_qhull_on_fans_and_degenerate_sets():
     assert convex_hull(*g).shape[0] == len(ConvexHull(np.column_stack(g)).vertices)
 
 
+def test_stocks_of_one_part_are_independent():
+    """Two stocks of the same part share the memoised initial lines, not their material:
+    cutting one leaves the other whole."""
+    wp = Workpiece.rectangle(0.02, 0.01, center=(0.0, 0.0), a_p=1e-3)
+    a = DexelStock(wp, [(-np.inf, np.inf)])
+    b = DexelStock(wp, [(-np.inf, np.inf)])
+    full = b.area()
+    assert full == pytest.approx(2e-4, rel=1e-9)
+    sq = np.array([[-0.005, -0.005], [0.005, -0.005], [0.005, 0.005], [-0.005, 0.005]])
+    assert _stock.remove_convex(a.iv, a.cnt, a.gp, 0, sq[:, 0].copy(), sq[:, 1].copy())
+    assert a.area() == pytest.approx(full - 1e-4, rel=1e-6)
+    assert b.area() == full
+    assert DexelStock(wp, [(-np.inf, np.inf)]).area() == full
+
+
 def test_stock_area_point_location_and_convex_removal():
     poly = Point(0.0, 0.0).buffer(20 * MM, quad_segs=64).difference(
         Polygon([(-5 * MM, -5 * MM), (5 * MM, -5 * MM), (0, 8 * MM)]))

@@ -34,6 +34,7 @@ two axes and the milling process inside one compiled loop. The controller
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -312,14 +313,27 @@ def discretise(A: np.ndarray, dt: float):
     """``Phi = e^{A dt}``, ``G0 = int_0^dt e^{As} ds``, ``G1 = int_0^dt e^{A(dt-s)} s ds``.
 
     One block-triangular matrix exponential (Van Loan, *IEEE TAC* 23 (1978) 395-404).
+    Memoised on the bytes of ``A`` and ``dt`` (a pure function; ~5 ms per axis, which every
+    run of a study with the same axes would pay again); returns fresh copies.
     """
-    n = A.shape[0]
+    A = np.ascontiguousarray(A, dtype=np.float64)
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"discretise: A must be square, got shape {A.shape}")
+    return tuple(m.copy() for m in _discretise(A.tobytes(), A.shape[0], float(dt)))
+
+
+@functools.lru_cache(maxsize=128)
+def _discretise(a_bytes: bytes, n: int, dt: float):
+    A = np.frombuffer(a_bytes, dtype=np.float64).reshape(n, n)
     M = np.zeros((3 * n, 3 * n))
     M[:n, :n] = A
     M[:n, n:2 * n] = np.eye(n)
     M[n:2 * n, 2 * n:] = np.eye(n)
     E = scipy.linalg.expm(M * dt)
-    return E[:n, :n].copy(), E[:n, n:2 * n].copy(), E[:n, 2 * n:].copy()
+    out = E[:n, :n].copy(), E[:n, n:2 * n].copy(), E[:n, 2 * n:].copy()
+    for m in out:
+        m.flags.writeable = False
+    return out
 
 
 @dataclass

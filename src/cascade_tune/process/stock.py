@@ -16,6 +16,7 @@ part (:meth:`DexelStock.layers`); everything in between is compiled.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -71,6 +72,29 @@ def stock_bands(workpiece: Workpiece, program=None) -> list[tuple[float, float]]
     return [(lv[i + 1], lv[i]) for i in range(len(lv) - 1)]
 
 
+@functools.lru_cache(maxsize=4)
+def _initial_lines(seg_bytes: bytes, x0: float, y0: float, s: float, n0: int, n1: int):
+    """The intervals ``(iv (2, nl, 2 cap), cnt (2, nl))`` of the lines of both families in
+    the polygon of edges ``seg`` (bytes of an (n, 4) array), at the smallest capacity
+    ``cap = 4 * 2^k`` that holds them. Memoised (read-only arrays): every run of a study on
+    the same part builds the same lines (~6 ms for the paper's part at 10 um)."""
+    seg = np.frombuffer(seg_bytes, dtype=np.float64).reshape(-1, 4)
+    nl = max(n0, n1)
+    gp = np.zeros(_stock.GP_SIZE)
+    cap = 4
+    while True:
+        gp[:] = x0, y0, s, n0, n1, _PHASE, cap, 0.0
+        iv1 = np.zeros((2, nl, 2 * cap))
+        cnt1 = np.zeros((2, nl), dtype=np.int64)
+        if (_stock.line_intervals(seg, gp, 0, n0, cap, iv1, cnt1)
+                and _stock.line_intervals(seg, gp, 1, n1, cap, iv1, cnt1)):
+            break
+        cap *= 2
+    iv1.flags.writeable = False
+    cnt1.flags.writeable = False
+    return iv1, cnt1
+
+
 class DexelStock:
     """The workpiece as layered tri-dexels, the state of the compiled engagement kernel.
 
@@ -104,16 +128,10 @@ class DexelStock:
         self.bands = [(float(a), float(b)) for a, b in bands]
         nl = max(n0, n1)
         self.gp = np.zeros(_stock.GP_SIZE)
-        seg = _edges_of(poly)
-        cap = 4
-        while True:
-            self.gp[:] = x0, y0, s, n0, n1, _PHASE, cap, 0.0
-            iv1 = np.zeros((2, nl, 2 * cap))
-            cnt1 = np.zeros((2, nl), dtype=np.int64)
-            if (_stock.line_intervals(seg, self.gp, 0, n0, cap, iv1, cnt1)
-                    and _stock.line_intervals(seg, self.gp, 1, n1, cap, iv1, cnt1)):
-                break
-            cap *= 2
+        seg = np.ascontiguousarray(_edges_of(poly), dtype=np.float64)
+        iv1, cnt1 = _initial_lines(seg.tobytes(), x0, y0, s, n0, n1)
+        cap = iv1.shape[2] // 2
+        self.gp[:] = x0, y0, s, n0, n1, _PHASE, cap, 0.0
         # room for the cuts: every slot through a line adds an interval
         cap_run = max(16, 2 * int(cnt1.max()) + 8)
         self.gp[6] = cap_run
