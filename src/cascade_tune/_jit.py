@@ -48,3 +48,11 @@ def _configure() -> None:
 
 
 _configure()
+
+
+#: Options for kernels that allocate no array and return none (the chip walk, the line cut,
+#: the drive step): numba's reference counting off (``_nrt=False``). Every call of such a
+#: kernel from the compiled loop otherwise increfs and decrefs its array arguments (atomic
+#: operations: a quarter of the paper job's loop time in a perf profile). A kernel with these
+#: options must not create arrays that outlive it (views of its arguments are fine).
+NO_REFCOUNT = {"_nrt": False}

@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import NO_REFCOUNT, njit
 from ._toml import ParameterError, build, field, validate
 
 __all__ = ["Encoder", "CurrentSensor", "TorqueRipple", "ForceNoise", "Disturbances",
@@ -352,7 +352,7 @@ def uniform(seed, k, ch):
     return ((z >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def normal(seed, k, ch):
     """Standard normal (Box-Muller of two counter uniforms)."""
     u1 = uniform(seed, k, 2 * ch)
@@ -360,7 +360,7 @@ def normal(seed, k, ch):
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def measured_angle(theta, cp):
     """Encoder reading of the angle ``theta`` (rad); ``theta`` itself without an encoder."""
     b = cp.shape[0] - DP_SIZE
@@ -374,7 +374,7 @@ def measured_angle(theta, cp):
     return q * math.floor(th / q + 0.5)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def measured_speed(theta, omega, T_s, cp, cs):
     """Speed the speed loop sees: ``omega`` without an encoder, else the backward difference
     of the encoder reading over one speed period (the first call starts it from ``omega``)."""
@@ -391,7 +391,7 @@ def measured_speed(theta, omega, T_s, cp, cs):
     return w
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def measured_currents(k, i_d, i_q, th_e, cp):
     """``(i_d, i_q)`` as the current controller measures them (:class:`CurrentSensor`)."""
     b = cp.shape[0] - DP_SIZE
@@ -434,7 +434,7 @@ def measured_currents(k, i_d, i_q, th_e, cp):
     return c * al + s * be, -s * al + c * be
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def ripple_torque(theta, i_q, p, cp):
     """Cogging plus flux-harmonic torque on the rotor, N m (:class:`TorqueRipple`)."""
     b = cp.shape[0] - DP_SIZE

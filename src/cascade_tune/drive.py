@@ -42,7 +42,7 @@ import numpy as np
 import scipy.linalg
 
 from . import disturbances as _dist
-from ._jit import njit
+from ._jit import NO_REFCOUNT, njit
 from ._toml import ParameterError
 from .disturbances import measured_angle, measured_currents, measured_speed, ripple_torque
 from .errors import ArgumentError, check_instance, check_integer, check_number
@@ -116,7 +116,7 @@ def _due(k, period):
     return n <= 1 or k % n == 0
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _controller(k, x, cs, x_ref, v_ref, cp, N):
     """Position P, speed PI, current PI at their sample instants (module docstring)."""
     r = cp[CP_r]
@@ -236,7 +236,7 @@ def _plant_step(x, cs, F_L, pk, J, k, d, Phi, G0, G1, cp, u, f0, f1, xp, h):
         x[i] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _diverged(x, cp, N):
     for i in range(x.shape[0]):
         if not math.isfinite(x[i]):
@@ -249,7 +249,7 @@ def _diverged(x, cp, N):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _record(rec, x, x_old, cs, u, x_ref, F_L, pk, J, cp, N):
     """Write one row: positions (r theta), speeds, then DRIVE_SIGNALS (state at t_k)."""
     r = cp[CP_r]
@@ -278,7 +278,7 @@ def _record(rec, x, x_old, cs, u, x_ref, F_L, pk, J, cp, N):
 # fastmath: fused multiply-adds, reordered sums (the 8 x 8 matrix-vector products of the
 # ETD2 step vectorise) and reciprocals; no finite-math flags, so _diverged still sees NaN/inf.
 # Results move by ~1e-12 relative; the step costs ~0.9x.
-@njit(cache=True, fastmath={"contract", "reassoc", "arcp"})
+@njit(cache=True, fastmath={"contract", "reassoc", "arcp"}, **NO_REFCOUNT)
 def axis_step(k, x, cs, x_ref, v_ref, F_L, pk, J, kk, d, Phi, G0, G1, cp, work, rec):
     """One fixed step of the controlled axis (controllers at step k, then plant over dt).
 

@@ -40,7 +40,7 @@ import math
 
 import numpy as np
 
-from .._jit import njit
+from .._jit import NO_REFCOUNT, njit
 from ._kernel import hull_into
 from .forces import kienzle_tooth_force
 from .tool_kernel import tip_path_convex
@@ -103,7 +103,7 @@ def _overlaps(iv, lay, fam, i, n, lo, hi):
     return k >= 0 and iv[lay, fam, i, 2 * k + 1] > lo
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _subtract(rows, i, n, lo, hi, cap):
     """Remove [lo, hi] from the ``n`` sorted intervals of line ``rows[i]``; returns the new
     count, or -1 if a split exceeds the capacity ``cap``. (The line is indexed in place: a
@@ -212,7 +212,7 @@ def _clip_piece(eu, du, w0, dw, wa, wb, a0, a1, b0, b1, t0, t1):
     return t0, t1
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _strip_pass(rows, ia, na, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur, tol):
     """One pass over the pieces of the strip between lines ``rows[ia]`` and ``rows[ia + 1]``
     (``na``, ``nb`` intervals; module docstring): the largest ray parameter
@@ -262,7 +262,7 @@ def _strip_pass(rows, ia, na, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur,
     return best, best_cap, has_cap
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _strip_reach(iv, cnt, lay, fam, i, nl, eu, du, ev, dv, v0, s, ph, t_lo, t_hi, ts_lo, ts_hi):
     """Material along the ray within the strip between lines ``i`` and ``i + 1``.
 
@@ -305,7 +305,7 @@ def _strip_reach(iv, cnt, lay, fam, i, nl, eu, du, ev, dv, v0, s, ph, t_lo, t_hi
     return inside, cur, (cap_end if inside else has_cap)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _walk(iv, cnt, gp, lay, fam, ex, ey, dx, dy, r):
     """:func:`_ray_chip` in one family; returns ``(depth, capped)``: ``capped`` if the result
     was decided by an interval that ends between two lines (a boundary about parallel to
@@ -364,7 +364,7 @@ def _walk(iv, cnt, gp, lay, fam, ex, ey, dx, dy, r):
     return r, False
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _ray_chip(iv, cnt, gp, lay, ex, ey, dx, dy, r):
     """Material depth along the ray from ``E = (ex, ey)`` in the unit direction ``(dx, dy)``
     (towards the tool centre), at most ``r``: 0 if E is outside the material.
@@ -381,7 +381,7 @@ def _ray_chip(iv, cnt, gp, lay, ex, ey, dx, dy, r):
     return h
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def point_in_material(iv, cnt, gp, lay, px, py):
     """Is the point (px, py) in the material of layer ``lay`` (family-0 reconstruction)?"""
     v0 = gp[1]
@@ -400,7 +400,7 @@ def point_in_material(iv, cnt, gp, lay, px, py):
     return inside
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _centre_in_material(iv, cnt, gp, lay, px, py):
     """The tool centre is in the material: the point and the four points 3 s around it are
     (so that a remnant thinner than the lines resolve does not count as a plunge)."""
@@ -413,7 +413,7 @@ def _centre_in_material(iv, cnt, gp, lay, px, py):
             and point_in_material(iv, cnt, gp, lay, px, py - d))
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def disc_has_material(iv, cnt, gp, lay, cx, cy, rad):
     """Does the disc of radius ``rad`` about (cx, cy) hold material of layer ``lay``? (Any
     family-0 line crossing the disc with an interval overlapping its chord.)"""
@@ -649,7 +649,7 @@ def tooth_directions(phi0):
     return np.cos(phi0), np.sin(phi0)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def stock_step(k, tx, ty, tz, psi, spin_dir, iv, cnt, gp, zb, zt, ap_fixed, phi0, r_tooth,
                coef, h_out, f_out, first, last, depth, cph, sph):
     """One process step against the layered stock: chips, forces, engagement bookkeeping.
@@ -735,7 +735,7 @@ def stock_step(k, tx, ty, tz, psi, spin_dir, iv, cnt, gp, zb, zt, ap_fixed, phi0
     return fx_tot, fy_tot, flags
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def check_step(k, tx, ty, tz, tz_prev, mode, iv, cnt, gp, zb, zt, ap_fixed, r_max, flags):
     """Status of step ``k`` after :func:`stock_step` returned ``flags``: a rapid or a stopped
     spindle (``mode`` 1 / 2) with material in the tool disc is :data:`ST_NOCUT`; the tool

@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._jit import njit
+from .._jit import NO_REFCOUNT, njit
 from .._toml import ParameterError, build, field, read_toml, resolve_data_file, validate
 from ..errors import ArgumentError, InputError
 
@@ -280,7 +280,7 @@ def load_material(path: str | Path = "x2crnimo17-12-2") -> Material:
     return material_from_dict(read_toml(p), p)
 
 
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def kienzle_tooth_force(h_r, a_p, coef):
     """Cutting force and in-plane radial force of one tooth, compiled (no allocation).
 
