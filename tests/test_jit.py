@@ -25,3 +25,107 @@ def test_cache_dir_follows_the_sources_and_the_environment(tmp_path, monkeypatch
     assert _jit.cache_dir() == d  # deterministic
     monkeypatch.setattr(_jit, "KERNEL_SOURCES", _jit.KERNEL_SOURCES[:-1])
     assert _jit.cache_dir() != d  # another set of sources, another cache
+
+
+def _subprocess(code: str, env: dict) -> str:
+    import os
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, **env}, timeout=600)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_compile_parallel_compiles_the_helpers_calls_in_another_process(tmp_path):
+    """compile_parallel: ``there`` is compiled in a helper process and saved to the cache, so
+    that this process loads it (a cache hit, not a compile); ``here`` in this process."""
+    code = """
+import numba
+from cascade_tune import _jit
+from cascade_tune.disturbances import _mix, uniform
+_jit.compile_parallel([(_mix, (7,))], [(uniform, (1, 2, 3))])
+assert _mix.signatures and not uniform.signatures   # uniform: compiled elsewhere
+sig = _jit.signature((1, 2, 3))
+assert _jit.is_cached(uniform)
+uniform(1, 2, 3)
+print(dict(uniform.stats.cache_hits).get(sig, 0), dict(uniform.stats.cache_misses).get(sig, 0))
+"""
+    hits, misses = _subprocess(code, {"NUMBA_CACHE_DIR": str(tmp_path)}).split()
+    assert (int(hits), int(misses)) == (1, 0)
+    # the same with nothing for the helper: uniform is then compiled on its first call
+    code2 = code.replace("[(uniform, (1, 2, 3))]", "[]").replace(
+        "assert _jit.is_cached(uniform)", "assert not _jit.is_cached(uniform)")
+    hits, misses = _subprocess(code2, {"NUMBA_CACHE_DIR": str(tmp_path / "b")}).split()
+    assert (int(hits), int(misses)) == (0, 1)
+
+
+def _loop_calltypes(args) -> set:
+    """(function, argument types) of every compiled function the co-simulation loop calls,
+    from numba's type inference of the loop alone (its callees load from the cache)."""
+    from numba.core import compiler
+    from numba.core.compiler_machinery import FunctionPass, register_pass
+    from numba.core.registry import cpu_target
+    from numba.core.typed_passes import NopythonTypeInference
+    from numba.core.types import Dispatcher
+
+    from cascade_tune.cosim import _cosim_loop
+
+    @register_pass(mutates_CFG=False, analysis_only=True)
+    class StopAfterTyping(FunctionPass):
+        _name = "cascade_tune_stop_after_typing"
+
+        def __init__(self):
+            FunctionPass.__init__(self)
+
+        def run_pass(self, state):
+            calls = set()
+            for expr, sig in state.calltypes.items():
+                if getattr(expr, "op", None) != "call":
+                    continue  # getitem, binop, ...
+                fty = state.typemap.get(expr.func.name)
+                if isinstance(fty, Dispatcher):
+                    calls.add((fty.dispatcher.py_func.__name__, tuple(sig.args)))
+            raise compiler._EarlyPipelineCompletion(calls)
+
+    class TypeOnly(compiler.CompilerBase):
+        def define_pipelines(self):
+            pm = compiler.DefaultPassBuilder.define_nopython_pipeline(self.state)
+            pm.add_pass_after(StopAfterTyping, NopythonTypeInference)
+            pm.finalize()
+            return [pm]
+
+    typing, target = cpu_target.typing_context, cpu_target.target_context
+    typing.refresh()
+    target.refresh()
+    flags = compiler.Flags()
+    flags.nrt = True
+    return compiler.compile_extra(typing, target, _cosim_loop.py_func, _jit.signature(args),
+                                  None, flags, {}, pipeline_class=TypeOnly)
+
+
+def test_the_first_compiles_calls_are_the_loops_calls(monkeypatch):
+    """The calls compiled ahead of the loop on an empty cache (cosim._first_calls) have the
+    argument types of the loop's own calls, so the loop links them instead of compiling its
+    callees again; a call of another type (an int for a float) is not among them."""
+    import cascade_tune as cst
+    from cascade_tune import cosim
+
+    seen = {}
+    monkeypatch.setattr(cosim, "is_cached", lambda d: False)
+    monkeypatch.setattr(cosim, "_compile_first", lambda a, s: seen.update(args=a, sweep=s))
+    exp = cst.load_experiment("paper_2022").with_window(warmup=0.0)
+    cst.cosimulate(exp, t_end=exp.t_start + 0.01)
+    here, there = cosim._first_calls(seen["args"], seen["sweep"])
+    loop = _loop_calltypes(seen["args"])
+    names = {n for n, _ in loop}
+    for d, values in here + there:
+        if d is cosim.sweep_disc:  # called from Python, before the loop
+            continue
+        assert d.py_func.__name__ in names, d
+        assert (d.py_func.__name__, _jit.signature(values)) in loop, d.py_func.__name__
+    d, values = here[0]
+    wrong = (d.py_func.__name__, _jit.signature((values[0], 0, *values[2:])))  # int tx
+    assert wrong not in loop
+    assert names <= {d.py_func.__name__ for d, _ in here + there}  # every callee ahead

@@ -7,18 +7,28 @@ keyed by a hash of all kernel sources: editing any of them starts a fresh cache,
 compiled block can never run. The directory is ``$XDG_CACHE_HOME/cascade-tune/numba-<hash>``
 (default ``~/.cache``), outside site-packages, which may be read-only. An explicit
 ``NUMBA_CACHE_DIR`` wins. Every kernel module imports ``njit`` from here.
+
+An empty cache costs one compile of the co-simulation's loop and everything it calls (~35 s
+of one core, nearly all in numba's own Python and LLVM, which do not run in parallel in one
+process). :func:`compile_parallel` splits that first compile over two processes (the loop's
+callees in this one and in a helper process at the same time, both saving to the cache), and
+:func:`compile_lock` keeps concurrent processes (test workers, sweep workers) from compiling
+the same kernels at the same time: the second waits and loads the first one's cache.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import importlib
 import os
 from pathlib import Path
 
 import numba
 from numba import njit
 
-__all__ = ["njit", "cache_dir", "KERNEL_SOURCES"]
+__all__ = ["njit", "cache_dir", "KERNEL_SOURCES", "signature", "is_cached",
+           "compile_lock", "compile_parallel"]
 
 #: Files whose compiled functions call each other (relative to the package).
 KERNEL_SOURCES = ("motor.py", "plant.py", "filters.py", "drive.py", "cosim.py",
@@ -48,3 +58,98 @@ def _configure() -> None:
 
 
 _configure()
+
+
+def signature(args) -> tuple:
+    """The numba argument types of a call with the values ``args`` (as numba's dispatch
+    types them: a Python int is int64, a column slice an 'A'-layout array)."""
+    return tuple(numba.typeof(v) for v in args)
+
+
+def is_cached(dispatcher) -> bool:
+    """Whether ``dispatcher`` has an overload in this process or an index in the on-disk
+    cache (some signature compiled before; numba checks which one when it loads)."""
+    if dispatcher.overloads:
+        return True
+    try:
+        return Path(dispatcher._cache._cache_file._index_path).exists()
+    except AttributeError:  # no cache (NUMBA_DISABLE_JIT, another numba layout): say yes
+        return True
+
+
+@contextlib.contextmanager
+def compile_lock():
+    """Hold the cache directory's compile lock (an exclusive ``flock`` of its ``compile.lock``;
+    a no-op where there is none, e.g. on Windows or without a writable cache)."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    d = Path(numba.config.CACHE_DIR or cache_dir())
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        fh = open(d / "compile.lock", "a")  # noqa: SIM115 - held until the block ends
+    except OSError:
+        yield
+        return
+    with fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _compile_named(items) -> None:
+    """Helper process of :func:`compile_parallel`: compile ``(module, name, signature)``."""
+    for module, name, sig in items:
+        getattr(importlib.import_module(module), name).compile(sig)
+
+
+def _helper_main() -> None:  # ``python -c``: the items pickled on stdin
+    import pickle
+    import sys
+
+    _compile_named(pickle.load(sys.stdin.buffer))
+
+
+def compile_parallel(here, there) -> None:
+    """Compile the calls ``there`` in a helper process while this process compiles ``here``;
+    both are lists of ``(dispatcher, argument values)`` (only the values' numba types matter:
+    :func:`signature`). Every signature lands in the on-disk cache, where a caller's compile
+    finds it (numba links a cached callee's optimised LLVM module as it links a fresh one:
+    the same code). A helper that cannot start or fails leaves its calls to whoever calls
+    them next (numba compiles what the cache lacks).
+
+    The helper is a fork of this process where that is safe
+    (:func:`cascade_tune.sweeps.default_start_method`), else a fresh interpreter
+    (``python -c``, which imports the package, ~3 s, and never the caller's ``__main__``)."""
+    import pickle
+    import subprocess
+    import sys
+
+    from .sweeps import default_start_method
+
+    items = [(d.py_func.__module__, d.py_func.__name__, signature(a)) for d, a in there]
+    proc = None
+    if items:
+        try:
+            if default_start_method() == "fork":
+                import multiprocessing as mp
+
+                proc = mp.get_context("fork").Process(target=_compile_named, args=(items,),
+                                                      daemon=True)
+                proc.start()
+            else:
+                proc = subprocess.Popen(
+                    [sys.executable, "-c", "from cascade_tune._jit import _helper_main; "
+                     "_helper_main()"], stdin=subprocess.PIPE)
+                proc.stdin.write(pickle.dumps(items))
+                proc.stdin.close()
+        except (OSError, ValueError, RuntimeError):  # no processes here: compiled below
+            proc = None
+    for d, a in here:
+        d.compile(signature(a))
+    if proc is not None:
+        (proc.join if hasattr(proc, "join") else proc.wait)()

@@ -34,13 +34,14 @@ rigid tool that reproduces :func:`cascade_tune.process.simulate_process`.
 
 from __future__ import annotations
 
+import inspect
 import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import njit
+from ._jit import compile_lock, compile_parallel, is_cached, njit, signature
 from .disturbances import force_factor
 from .drive import CP_r, DriveModel, axis_step, drive_model
 from .errors import ArgumentError, check_choice, check_instance, check_integer
@@ -165,6 +166,57 @@ def _cosim_loop(k0, k1, nblock, on_stock, xr, vxr, yr, vyr, zr, psi, spin, mode,
                 return k, _stock.ST_OVERFLOW
             kb = k + 1
     return k1, 0
+
+
+_LOOP_PARAMS = tuple(inspect.signature(_cosim_loop.py_func).parameters)
+
+
+def _compile_first(args, sweep_args) -> None:
+    """The first compile of the loop (empty cache) on two processes (:func:`._jit.
+    compile_parallel`: :func:`_first_calls`), under the cache's compile lock
+    (:func:`._jit.compile_lock`: another process compiling it meanwhile is waited for, then
+    its cache is loaded); then the loop itself, which links its callees from the cache.
+
+    ``args``: the arguments of a :func:`_cosim_loop` call, ``sweep_args`` of the pre-cut's
+    :func:`~.process._precut.sweep_disc`."""
+    with compile_lock():
+        if is_cached(_cosim_loop):  # compiled by another process while this one waited
+            return
+        compile_parallel(*_first_calls(args, sweep_args))
+        _cosim_loop.compile(signature(args))
+
+
+def _first_calls(args, sweep_args) -> tuple[list, list]:
+    """The compiled calls of a co-simulation, as ``(dispatcher, argument values)`` in two
+    lists of similar compile time (~13-15 s each): the process step and both drives, and the
+    checks, the block end and the pre-cut. The callees' arguments are the expressions of
+    their calls in :func:`_cosim_loop` on step 0 (only their numba types matter; a call here
+    that no longer matches the loop's only costs time, and a test compares them)."""
+    a = dict(zip(_LOOP_PARAMS, args, strict=True))
+    k = 0
+    tx = ty = 0.0  # the TCP, float64 in the loop
+    zk = a["zr"][k]
+    here = [(stock_step, (k, tx, ty, zk, a["psi"][k], a["spin"][k], a["iv"], a["cnt"],
+                          a["gp"], a["zb"], a["zt"], a["ap_fixed"], a["phi0"],
+                          a["r_tooth"], a["coef"], a["H"][k], a["FT"][k], a["first"],
+                          a["last"], a["depth"])),
+            (process_step, (tx, ty, a["psi"][k], a["spin"][k], a["seg"], a["bin_ptr"],
+                            a["bin_seg"], a["core"], a["wpar"], a["phi0"], a["r_tooth"],
+                            a["coef"], a["a_p"], a["H"][k], a["FT"][k], a["touched"]))]
+    for ax in "XY":
+        here.append((axis_step, (k, a["x" + ax], a["cs" + ax], a[ax.lower() + "r"][k],
+                                 a["v" + ax.lower() + "r"][k], 0.0,
+                                 *(a[p + ax] for p in ("pk", "J", "k", "d", "Phi", "G0",
+                                                       "G1", "cp", "w")),
+                                 a["rec" + ax][k])))
+    fl = 0  # the flags stock_step returns, int64
+    there = [(check_step, (k, tx, ty, zk, zk, a["mode"][k], a["iv"], a["cnt"], a["gp"],
+                           a["zb"], a["zt"], a["ap_fixed"], 0.0, fl)),
+             (end_block, (a["iv"], a["cnt"], a["gp"], a["tcp"][:, 0], a["tcp"][:, 1],
+                          a["psi"], k, k + 1, a["phi0"], a["r_tooth"], a["first"],
+                          a["last"], a["carry"], a["depth"], a["split"])),
+             (sweep_disc, sweep_args)]
+    return here, there
 
 
 def _no_window():
@@ -394,13 +446,23 @@ def cosimulate(
         chunk = N * max(1, COMPILED_CHUNK // N)
         pre = (precut_range(mode, zr, sp.spindle_speed[:k_end], k_cut, dt) if precut
                else (0, 0))
+
+        def loop_args(b, e, is_ideal):
+            xb, yb = (xr_pre, yr_pre) if is_ideal else (xr, yr)
+            return (b, e, N, True, xb, vxr, yb, vyr, zr, psi, spin, mode, fscale, is_ideal,
+                    *AX, *AY, *no_window, touched, *proc.kernel_arrays, first, last, carry,
+                    depth, split, phi0, r_tooth, coef, H, FT, F, tcp, tk.tq, tk.tp, defl)
+
+        sweep_args = (*proc.kernel_arrays, xr_pre, yr_pre, zr, pre[0], pre[1],
+                      float(r_tooth.max()), CHORD_TOL)
+        if not is_cached(_cosim_loop):
+            _compile_first(loop_args(0, 0, ideal or k_cut > 0), sweep_args)
         b = 0
         while b < n_all:
             if pre[1] > pre[0] == b:  # the entry as one disc sweep (process/_precut.py)
                 ka, kb = pre
                 tcp[ka:kb, 0], tcp[ka:kb, 1] = xr_pre[ka:kb], yr_pre[ka:kb]
-                if not sweep_disc(*proc.kernel_arrays, xr_pre, yr_pre, zr, ka, kb,
-                                  float(r_tooth.max()), CHORD_TOL):
+                if not sweep_disc(*sweep_args):
                     raise_status(sp, ka, _stock.ST_OVERFLOW)
                 first[:], last[:], carry[:], depth[:] = -1, -1, 0, 0.0
                 b = kb
@@ -411,12 +473,8 @@ def cosimulate(
             e = min(n_all, b + chunk, k_cut if b < k_cut else n_all)
             if b < pre[0]:
                 e = min(e, pre[0])
-            xb, yb = (xr_pre, yr_pre) if is_ideal else (xr, yr)
             t0 = time.perf_counter()
-            k, status = _cosim_loop(
-                b, e, N, True, xb, vxr, yb, vyr, zr, psi, spin, mode, fscale, is_ideal,
-                *AX, *AY, *no_window, touched, *proc.kernel_arrays, first, last, carry,
-                depth, split, phi0, r_tooth, coef, H, FT, F, tcp, tk.tq, tk.tp, defl)
+            k, status = _cosim_loop(*loop_args(b, e, is_ideal))
             if status in (2, 3):
                 name = "x" if status == 2 else "y"
                 partial = _assemble(exp, dms, sp, k_cut, k, AX, AY, H, FT, F, tcp, proc,
