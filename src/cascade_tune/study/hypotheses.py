@@ -366,7 +366,12 @@ def _shared_summary(shared, key):
     return s
 
 
-def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shared=None):
+def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shared=None,
+               known=None):
+    """The summaries of ``h`` applied to ``exp`` at ``kvs`` (and the experiment run, the
+    errors); runs made already are not made again: ``known`` (K_v -> summary of this
+    hypothesis' own run, e.g. the search's run at the tuned K_v) and ``shared`` (by
+    :func:`run_key`, section A only)."""
     e = h.apply(exp)
     if window is not None:
         e = e.with_window(t_end=e.t_start + window)
@@ -375,19 +380,26 @@ def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shar
         # K_v variants do; the section's analysis is unchanged but for the envelope's last
         # carrier period, docs/model.md §7)
         e = e.with_window(t_end=min(e.t_end, e.sections[h.section][1]))
+    done = [(known or {}).get(kv) for kv in kvs]
     if shared and h.section is not None:
-        done = [_shared_summary(shared, run_key(e, kv)) for kv in kvs]
-        if all(d is not None for d in done):
-            return e, done, [None] * len(kvs)
+        done = [d if d is not None else _shared_summary(shared, run_key(e, kv))
+                for d, kv in zip(done, kvs, strict=True)]
+    errors = [None] * len(kvs)
+    missing = [i for i, d in enumerate(done) if d is None]
+    if not missing:
+        return e, done, errors
     # the study reads the spectra only: no accuracy or chatter keys (the cut's, not the line's)
     an = functools.partial(summarize, section=h.section, tol_hz=TOL_HZ,
                            extra_lines_hz=(paper.MOTOR_RESONANCE_HZ,), accuracy=False,
                            chatter=False)
-    res = sweep(e, kv=list(kvs), analyse=an, max_workers=max_workers, executor=executor)
-    errors = [None if err is None else f"K_v = {kv:.4g} 1/s: {err.get('type', 'error')}: "
-              f"{str(err.get('message', ''))[:120]}" for kv, err in zip(kvs, res.errors,
-                                                                       strict=True)]
-    return e, res.summaries, errors
+    res = sweep(e, kv=[kvs[i] for i in missing], analyse=an, max_workers=max_workers,
+                executor=executor)
+    for i, s, err in zip(missing, res.summaries, res.errors, strict=True):
+        done[i] = s
+        if err is not None:
+            errors[i] = (f"K_v = {kvs[i]:.4g} 1/s: {err.get('type', 'error')}: "
+                         f"{str(err.get('message', ''))[:120]}")
+    return e, done, errors
 
 
 def _has_line(summary) -> bool:
@@ -398,10 +410,11 @@ def _has_line(summary) -> bool:
 
 def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=None,
               window=None, noise: dict | None = None, executor=None,
-              shared: dict | None = None) -> dict:
+              shared: dict | None = None, known: dict | None = None) -> dict:
     """Co-simulate one hypothesis over ``kvs`` (and at dt/2 if it shows a line); ``noise``
     as in :func:`evaluate`; ``executor``: run the co-simulations there (:func:`sweep`);
-    ``shared``: summaries of runs already made, by :func:`run_key` (not run again)."""
+    ``shared``: summaries of runs already made, by :func:`run_key` (not run again);
+    ``known``: summaries of this hypothesis' runs already made, by K_v (not run again)."""
     from ..tuning import TuningError
 
     t0 = time.perf_counter()
@@ -412,7 +425,8 @@ def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=
     try:
         if h.damping is not None:
             params["tuned"] = tuned_margins(exp, h.damping)
-        e, sums, errors = _summaries(exp, h, kvs, max_workers, window, executor, shared)
+        e, sums, errors = _summaries(exp, h, kvs, max_workers, window, executor, shared,
+                                     known)
     except (TuningError, ParameterError) as err:  # no gain set / value out of its bound
         return _failed(base, f"not reachable: {err}", t0)
     # a K_v outside the stable range (e.g. the lightly damped tuning at 2 K_v) diverges: its
@@ -421,7 +435,10 @@ def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=
     mid = sums[len(sums) // 2]
     if dt_half and _has_line(mid):
         kv0 = kvs[len(kvs) // 2]
-        _, hs, _ = _summaries(e.with_dt(e.dt / 2), h, [kv0], 1, None, executor, shared)
+        # h applied to the experiment at dt/2 (as `e` is h applied at dt): the gains of a
+        # damping target are then the ones tuned for `e` (tuned_gains' cache), not tuned
+        # again from them (the same gains, ~1 s)
+        _, hs, _ = _summaries(exp.with_dt(exp.dt / 2), h, [kv0], 1, None, executor, shared)
         half = hs[0]
     if mid is None:
         return _failed(base, "co-simulation failed at the tuned K_v: " + errors[len(sums) // 2],
@@ -520,14 +537,15 @@ def _study_hypothesis(exp, h: Hypothesis, quick, max_workers, progress, noise,
             row["needed"] = f"no line below {m:g} x the plausible values ({err})"
             break
         if _has_line(s[0]):
-            needed = hm
+            needed, found = hm, s[0]
             break
     if needed is None:
         row.setdefault("needed", f"no line up to {ESCALATION[-1]:g} x the plausible values")
         return rows
     say(f"  hypothesis: {needed.name} (needed for a line)")
+    # its run at the tuned K_v is the search's run that found the line: not made again
     r2 = study_one(exp, needed, kvs, dt_half=True, max_workers=max_workers, window=window,
-                   noise=noise, executor=executor)
+                   noise=noise, executor=executor, known={kv0: found})
     row["needed"] = f"a line from {needed.multiple:g} x the plausible values"
     return rows + [r2]
 
