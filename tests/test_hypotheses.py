@@ -132,3 +132,44 @@ def test_the_clean_models_runs_are_the_reproductions_variants():
     s = {"f_t": F_T, "lines_hz": [19.4, F_T, 2 * F_T, 3 * F_T], "spectra": {}}
     assert H._shared_summary({"k": s}, "k") is s
     assert H._shared_summary({"k": {**s, "lines_hz": [F_T, 2 * F_T]}}, "k") is None
+
+
+def test_the_study_queue_runs_later_steps_first_and_every_task():
+    """_LaterStepsFirst: with the pool busy, a task of a hypothesis that has run longer (a
+    later step) starts before one submitted before it by a younger one (first come, first
+    served would not); every task runs once and returns its own result or error."""
+    import concurrent.futures as cf
+    import threading
+    import time
+
+    started, gate = [], threading.Event()
+
+    def task(name):
+        started.append(name)
+        if name == "busy":
+            gate.wait(10)
+        if name == "bad":
+            raise ValueError(name)
+        return name
+
+    with cf.ThreadPoolExecutor(1) as inner:
+        q = H._LaterStepsFirst(inner, 1)
+        try:
+            futs = {"busy": q.submit(task, "busy")}
+
+            def at_step(n, name):  # a hypothesis that started n minutes ago
+                H._STEP.t0 = time.perf_counter() - 60.0 * n
+                futs[name] = q.submit(task, name)
+
+            for n, name in ((1, "first step"), (3, "third step"), (1, "bad"), (2, "second")):
+                t = threading.Thread(target=at_step, args=(n, name))
+                t.start()
+                t.join()
+            gate.set()
+            assert {k: (f.exception() is None and f.result()) for k, f in futs.items()} == {
+                "busy": "busy", "first step": "first step", "third step": "third step",
+                "bad": False, "second": "second"}
+            assert isinstance(futs["bad"].exception(), ValueError)
+        finally:
+            q.shutdown()
+    assert started == ["busy", "third step", "second", "first step", "bad"]

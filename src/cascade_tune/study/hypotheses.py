@@ -25,9 +25,13 @@ matches: the study only reports.
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
 import functools
+import heapq
+import itertools
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -465,6 +469,79 @@ def _failed(base: dict, why: str, t0: float) -> dict:
             "errors": [why], "wall_s": time.perf_counter() - t0}
 
 
+#: When the submitting thread's hypothesis started (``t0``, :func:`time.perf_counter`).
+_STEP = threading.local()
+
+
+class _LaterStepsFirst(cf.Executor):
+    """Runs the co-simulations of the study on ``pool``, at most ``slots`` at a time, those of
+    the hypothesis that has run longest first: a task's priority is the time its thread's
+    hypothesis has taken when it is submitted (since :data:`_STEP` ``.t0``; 0 without). The
+    search and dt/2 runs of a hypothesis wait for its runs before them, and a damping target
+    for its tuning: first come, first served would queue each step behind every
+    hypothesis' first runs, and the longest chain would end the study alone on one core.
+    Ties go in the order submitted. Which run goes first changes the time only: each run is
+    the same wherever and whenever it runs."""
+
+    def __init__(self, pool: cf.Executor, slots: int):
+        self._pool, self._slots = pool, max(1, slots)
+        self._queue: list = []
+        self._order = itertools.count()
+        self._busy = 0
+        self._cond = threading.Condition()
+        self._closed = False
+        self._thread = threading.Thread(target=self._feed, daemon=True)
+        self._thread.start()
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut = cf.Future()
+        with self._cond:
+            t0 = getattr(_STEP, "t0", None)
+            taken = 0.0 if t0 is None else time.perf_counter() - t0
+            heapq.heappush(self._queue, (-taken, next(self._order), fut, fn, args, kwargs))
+            self._cond.notify_all()
+        return fut
+
+    def _feed(self) -> None:
+        while True:
+            with self._cond:
+                while not self._closed and not (self._queue and self._busy < self._slots):
+                    self._cond.wait()
+                if self._closed:
+                    for *_, fut, _fn, _a, _k in self._queue:
+                        fut.cancel()
+                    return
+                _, _, fut, fn, args, kwargs = heapq.heappop(self._queue)
+                if not fut.set_running_or_notify_cancel():
+                    continue
+                self._busy += 1
+            try:
+                inner = self._pool.submit(fn, *args, **kwargs)
+            except BaseException as e:  # noqa: BLE001 - e.g. the pool is broken: the run's
+                fut.set_exception(e)    # error, reported by sweep
+                with self._cond:
+                    self._busy -= 1
+                continue
+            inner.add_done_callback(functools.partial(self._done, fut))
+
+    def _done(self, fut, inner) -> None:
+        with self._cond:
+            self._busy -= 1
+            self._cond.notify_all()
+        if inner.cancelled():
+            fut.cancel()
+        elif inner.exception() is not None:
+            fut.set_exception(inner.exception())
+        else:
+            fut.set_result(inner.result())
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        self._thread.join()
+
+
 def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_workers=None,
               progress=None, noise: dict | None = None, executor=None,
               shared: dict | None = None) -> list[dict]:
@@ -483,7 +560,6 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
     and dt/2 variants are the clean model's runs); they are not run again.
     Rows carry ``_spectra`` (envelope spectra at the tuned K_v) for the figures.
     """
-    import concurrent.futures as cf
     import multiprocessing as mp
 
     from ..sweeps import _quiet_sigint, default_start_method
@@ -502,12 +578,14 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
         # start the workers from this thread, before the hypotheses' threads exist (a fork
         # pool launches all of them at its first task)
         pool.submit(int).result()
+    queue = _LaterStepsFirst(pool, workers) if own else pool
     try:
         with cf.ThreadPoolExecutor(max_workers=len(hyps) or 1) as threads:
             parts = list(threads.map(lambda h: _study_hypothesis(
-                exp, h, quick, None, progress, noise, pool, shared), hyps))
+                exp, h, quick, None, progress, noise, queue, shared), hyps))
     finally:
         if own:
+            queue.shutdown()
             pool.shutdown(wait=True, cancel_futures=True)
     return [r for p in parts for r in p]
 
@@ -519,6 +597,7 @@ def _study_hypothesis(exp, h: Hypothesis, quick, max_workers, progress, noise,
     from ..tuning import TuningError
 
     say = progress or (lambda *_: None)
+    _STEP.t0 = time.perf_counter()  # this thread's hypothesis starts (_LaterStepsFirst)
     kv0 = exp.axes["x"].gains.kv
     kvs = [kv0 * f for f in KV_FACTORS]
     window = 1.5 if quick else None
