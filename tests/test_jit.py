@@ -129,3 +129,33 @@ def test_the_first_compiles_calls_are_the_loops_calls(monkeypatch):
     wrong = (d.py_func.__name__, _jit.signature((values[0], 0, *values[2:])))  # int tx
     assert wrong not in loop
     assert names <= {d.py_func.__name__ for d, _ in here + there}  # every callee ahead
+
+
+def test_the_compile_lock_excludes_other_processes_and_nests_in_one(tmp_path, monkeypatch):
+    """compile_lock: another process cannot take it while this one holds it (and can after);
+    taken again inside itself (the first compile inside compile_ahead's) it does not wait."""
+    import numba
+
+    monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))
+    probe = f"""
+import fcntl
+fh = open({str(tmp_path / "compile.lock")!r}, "a")
+try:
+    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    print("free")
+except BlockingIOError:
+    print("held")
+"""
+    with _jit.compile_lock():
+        with _jit.compile_lock():  # nested: no self-deadlock
+            assert _subprocess(probe, {}).strip() == "held"
+        assert _subprocess(probe, {}).strip() == "held"  # still the outer one's
+    assert _subprocess(probe, {}).strip() == "free"
+
+
+def test_compile_ahead_does_nothing_when_compiled(monkeypatch):
+    import cascade_tune as cst
+    from cascade_tune import cosim
+
+    monkeypatch.setattr(cosim, "is_cached", lambda d: True)
+    assert cosim.compile_ahead(cst.load_experiment("paper_2022")) is None

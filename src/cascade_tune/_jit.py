@@ -22,6 +22,7 @@ import contextlib
 import hashlib
 import importlib
 import os
+import threading
 from pathlib import Path
 
 import numba
@@ -77,34 +78,53 @@ def is_cached(dispatcher) -> bool:
         return True
 
 
+_LOCK = threading.RLock()
+_LOCK_DEPTH = 0
+
+
 @contextlib.contextmanager
 def compile_lock():
     """Hold the cache directory's compile lock (an exclusive ``flock`` of its ``compile.lock``;
-    a no-op where there is none, e.g. on Windows or without a writable cache)."""
-    try:
-        import fcntl
-    except ImportError:
-        yield
-        return
-    d = Path(numba.config.CACHE_DIR or cache_dir())
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-        fh = open(d / "compile.lock", "a")  # noqa: SIM115 - held until the block ends
-    except OSError:
-        yield
-        return
-    with fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
+    a no-op where there is none, e.g. on Windows or without a writable cache). Reentrant in
+    one process (a second ``flock`` of the same file there would wait for itself)."""
+    global _LOCK_DEPTH
+    with _LOCK:
+        if _LOCK_DEPTH:
+            _LOCK_DEPTH += 1
+            try:
+                yield
+            finally:
+                _LOCK_DEPTH -= 1
+            return
         try:
+            import fcntl
+
+            d = Path(numba.config.CACHE_DIR or cache_dir())
+            d.mkdir(parents=True, exist_ok=True)
+            fh = open(d / "compile.lock", "a")  # noqa: SIM115 - held until the block ends
+        except (ImportError, OSError):
+            fh = None
+        try:
+            if fh is not None:
+                fcntl.flock(fh, fcntl.LOCK_EX)
+            _LOCK_DEPTH = 1
             yield
         finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+            _LOCK_DEPTH = 0
+            if fh is not None:
+                fh.close()  # releases the flock
 
 
 def _compile_named(items) -> None:
     """Helper process of :func:`compile_parallel`: compile ``(module, name, signature)``."""
+    import signal
+
+    signal.signal(signal.SIGINT, lambda *_: os._exit(130))  # Ctrl-C: the parent reports it
     for module, name, sig in items:
-        getattr(importlib.import_module(module), name).compile(sig)
+        try:
+            getattr(importlib.import_module(module), name).compile(sig)
+        except Exception:  # noqa: BLE001 - left to the caller's own compile, which reports
+            pass
 
 
 def _helper_main() -> None:  # ``python -c``: the items pickled on stdin

@@ -70,7 +70,7 @@ from .process.tool_kernel import (
 from .process.workpiece import StockLayer
 from .results import SimResult, SimulationDiverged
 
-__all__ = ["cosimulate", "CosimResult"]
+__all__ = ["cosimulate", "CosimResult", "compile_ahead"]
 
 
 @njit(cache=True, inline="always")
@@ -184,6 +184,40 @@ def _compile_first(args, sweep_args) -> None:
             return
         compile_parallel(*_first_calls(args, sweep_args))
         _cosim_loop.compile(signature(args))
+
+
+def compile_ahead(experiment: Experiment):
+    """Start compiling the co-simulation's kernels for ``experiment`` in the background when
+    the cache is empty: a forked process runs a co-simulation of a few steps (its first
+    compile on two processes, :func:`_compile_first`, under the compile lock, which it takes
+    first), while this process goes on; its own first co-simulation then waits for the lock
+    and loads the cache. Returns the process (``join()`` it, or leave it: it ends with the
+    compile), or None: compiled already, or no safe fork here (then the first co-simulation
+    compiles, as without this call)."""
+    import multiprocessing as mp
+
+    from .sweeps import default_start_method
+
+    check_instance("compile_ahead", "experiment", experiment, Experiment, "an Experiment")
+    if is_cached(_cosim_loop) or default_start_method() != "fork":
+        return None
+    locked = mp.get_context("fork").Event()
+    proc = mp.get_context("fork").Process(target=_compile_for, args=(experiment, locked))
+    proc.start()
+    locked.wait(5.0)  # the child takes the lock before this process asks for it
+    return proc
+
+
+def _compile_for(experiment: Experiment, locked) -> None:
+    from .sweeps import _quiet_sigint
+
+    _quiet_sigint()  # Ctrl-C: the parent reports it
+    with compile_lock():
+        locked.set()
+        try:
+            cosimulate(experiment, t_end=experiment.t_start + 10 * experiment.dt)
+        except Exception:  # noqa: BLE001 - the caller's own run reports what is wrong
+            pass
 
 
 def _first_calls(args, sweep_args) -> tuple[list, list]:

@@ -33,7 +33,7 @@ import numpy as np
 
 from .. import signals
 from .._toml import ParameterError
-from ..cosim import cosimulate
+from ..cosim import compile_ahead, cosimulate
 from ..errors import InputError, RunError
 from ..experiment import Experiment, load_experiment
 from ..files import atomic_write
@@ -289,6 +289,9 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
     _check_sections(exp)
     rep = Report()
     t_all = time.perf_counter()
+    # on an empty numba cache the kernels compile in the background (~20-35 s) while the
+    # mechanics and the tuning run here; the co-simulation [3/8] then loads them
+    compile_ahead(exp)
 
     say("[1/8] element frequencies and coupled modes")
     _mechanics_rows(exp, rep)
