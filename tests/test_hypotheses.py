@@ -156,12 +156,16 @@ def test_the_study_queue_runs_later_steps_first_and_every_task():
         q = H._LaterStepsFirst(inner, 1)
         try:
             futs = {"busy": q.submit(task, "busy")}
+            for _ in range(1000):  # the pool is busy before the others come
+                if started:
+                    break
+                time.sleep(0.01)
 
             def at_step(n, name):  # a hypothesis that started n minutes ago
                 H._STEP.t0 = time.perf_counter() - 60.0 * n
                 futs[name] = q.submit(task, name)
 
-            for n, name in ((1, "first step"), (3, "third step"), (1, "bad"), (2, "second")):
+            for n, name in ((1, "first step"), (3, "third step"), (1.5, "bad"), (2, "second")):
                 t = threading.Thread(target=at_step, args=(n, name))
                 t.start()
                 t.join()
@@ -172,4 +176,4 @@ def test_the_study_queue_runs_later_steps_first_and_every_task():
             assert isinstance(futs["bad"].exception(), ValueError)
         finally:
             q.shutdown()
-    assert started == ["busy", "third step", "second", "first step", "bad"]
+    assert started == ["busy", "third step", "second", "bad", "first step"]

@@ -373,9 +373,9 @@ def _shared_summary(shared, key):
 def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shared=None,
                known=None):
     """The summaries of ``h`` applied to ``exp`` at ``kvs`` (and the experiment run, the
-    errors); runs made already are not made again: ``known`` (K_v -> summary of this
-    hypothesis' own run, e.g. the search's run at the tuned K_v) and ``shared`` (by
-    :func:`run_key`, section A only)."""
+    errors); runs made already are not made again: ``shared`` (by :func:`run_key`, section A
+    only; used when it holds every K_v, as its summaries read other lines) and ``known``
+    (K_v -> summary of this hypothesis' own run, e.g. the search's run at the tuned K_v)."""
     e = h.apply(exp)
     if window is not None:
         e = e.with_window(t_end=e.t_start + window)
@@ -384,10 +384,11 @@ def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shar
         # K_v variants do; the section's analysis is unchanged but for the envelope's last
         # carrier period, docs/model.md §7)
         e = e.with_window(t_end=min(e.t_end, e.sections[h.section][1]))
-    done = [(known or {}).get(kv) for kv in kvs]
-    if shared and h.section is not None:
-        done = [d if d is not None else _shared_summary(shared, run_key(e, kv))
-                for d, kv in zip(done, kvs, strict=True)]
+    if shared and h.section is not None:  # all or none: another analysis' lines
+        from_shared = [_shared_summary(shared, run_key(e, kv)) for kv in kvs]
+        if all(d is not None for d in from_shared):
+            return e, from_shared, [None] * len(kvs)
+    done = [(known or {}).get(kv) for kv in kvs]  # the same analysis: any of them
     errors = [None] * len(kvs)
     missing = [i for i, d in enumerate(done) if d is None]
     if not missing:
