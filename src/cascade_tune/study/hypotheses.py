@@ -25,9 +25,13 @@ matches: the study only reports.
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import dataclasses
 import functools
+import heapq
+import itertools
 import os
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -366,7 +370,12 @@ def _shared_summary(shared, key):
     return s
 
 
-def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shared=None):
+def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shared=None,
+               known=None):
+    """The summaries of ``h`` applied to ``exp`` at ``kvs`` (and the experiment run, the
+    errors); runs made already are not made again: ``shared`` (by :func:`run_key`, section A
+    only; used when it holds every K_v, as its summaries read other lines) and ``known``
+    (K_v -> summary of this hypothesis' own run, e.g. the search's run at the tuned K_v)."""
     e = h.apply(exp)
     if window is not None:
         e = e.with_window(t_end=e.t_start + window)
@@ -375,19 +384,27 @@ def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shar
         # K_v variants do; the section's analysis is unchanged but for the envelope's last
         # carrier period, docs/model.md §7)
         e = e.with_window(t_end=min(e.t_end, e.sections[h.section][1]))
-    if shared and h.section is not None:
-        done = [_shared_summary(shared, run_key(e, kv)) for kv in kvs]
-        if all(d is not None for d in done):
-            return e, done, [None] * len(kvs)
+    if shared and h.section is not None:  # all or none: another analysis' lines
+        from_shared = [_shared_summary(shared, run_key(e, kv)) for kv in kvs]
+        if all(d is not None for d in from_shared):
+            return e, from_shared, [None] * len(kvs)
+    done = [(known or {}).get(kv) for kv in kvs]  # the same analysis: any of them
+    errors = [None] * len(kvs)
+    missing = [i for i, d in enumerate(done) if d is None]
+    if not missing:
+        return e, done, errors
     # the study reads the spectra only: no accuracy or chatter keys (the cut's, not the line's)
     an = functools.partial(summarize, section=h.section, tol_hz=TOL_HZ,
                            extra_lines_hz=(paper.MOTOR_RESONANCE_HZ,), accuracy=False,
                            chatter=False)
-    res = sweep(e, kv=list(kvs), analyse=an, max_workers=max_workers, executor=executor)
-    errors = [None if err is None else f"K_v = {kv:.4g} 1/s: {err.get('type', 'error')}: "
-              f"{str(err.get('message', ''))[:120]}" for kv, err in zip(kvs, res.errors,
-                                                                       strict=True)]
-    return e, res.summaries, errors
+    res = sweep(e, kv=[kvs[i] for i in missing], analyse=an, max_workers=max_workers,
+                executor=executor)
+    for i, s, err in zip(missing, res.summaries, res.errors, strict=True):
+        done[i] = s
+        if err is not None:
+            errors[i] = (f"K_v = {kvs[i]:.4g} 1/s: {err.get('type', 'error')}: "
+                         f"{str(err.get('message', ''))[:120]}")
+    return e, done, errors
 
 
 def _has_line(summary) -> bool:
@@ -398,10 +415,11 @@ def _has_line(summary) -> bool:
 
 def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=None,
               window=None, noise: dict | None = None, executor=None,
-              shared: dict | None = None) -> dict:
+              shared: dict | None = None, known: dict | None = None) -> dict:
     """Co-simulate one hypothesis over ``kvs`` (and at dt/2 if it shows a line); ``noise``
     as in :func:`evaluate`; ``executor``: run the co-simulations there (:func:`sweep`);
-    ``shared``: summaries of runs already made, by :func:`run_key` (not run again)."""
+    ``shared``: summaries of runs already made, by :func:`run_key` (not run again);
+    ``known``: summaries of this hypothesis' runs already made, by K_v (not run again)."""
     from ..tuning import TuningError
 
     t0 = time.perf_counter()
@@ -412,7 +430,8 @@ def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=
     try:
         if h.damping is not None:
             params["tuned"] = tuned_margins(exp, h.damping)
-        e, sums, errors = _summaries(exp, h, kvs, max_workers, window, executor, shared)
+        e, sums, errors = _summaries(exp, h, kvs, max_workers, window, executor, shared,
+                                     known)
     except (TuningError, ParameterError) as err:  # no gain set / value out of its bound
         return _failed(base, f"not reachable: {err}", t0)
     # a K_v outside the stable range (e.g. the lightly damped tuning at 2 K_v) diverges: its
@@ -421,7 +440,10 @@ def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=
     mid = sums[len(sums) // 2]
     if dt_half and _has_line(mid):
         kv0 = kvs[len(kvs) // 2]
-        _, hs, _ = _summaries(e.with_dt(e.dt / 2), h, [kv0], 1, None, executor, shared)
+        # h applied to the experiment at dt/2 (as `e` is h applied at dt): the gains of a
+        # damping target are then the ones tuned for `e` (tuned_gains' cache), not tuned
+        # again from them (the same gains, ~1 s)
+        _, hs, _ = _summaries(exp.with_dt(exp.dt / 2), h, [kv0], 1, None, executor, shared)
         half = hs[0]
     if mid is None:
         return _failed(base, "co-simulation failed at the tuned K_v: " + errors[len(sums) // 2],
@@ -448,6 +470,79 @@ def _failed(base: dict, why: str, t0: float) -> dict:
             "errors": [why], "wall_s": time.perf_counter() - t0}
 
 
+#: When the submitting thread's hypothesis started (``t0``, :func:`time.perf_counter`).
+_STEP = threading.local()
+
+
+class _LaterStepsFirst(cf.Executor):
+    """Runs the co-simulations of the study on ``pool``, at most ``slots`` at a time, those of
+    the hypothesis that has run longest first: a task's priority is the time its thread's
+    hypothesis has taken when it is submitted (since :data:`_STEP` ``.t0``; 0 without). The
+    search and dt/2 runs of a hypothesis wait for its runs before them, and a damping target
+    for its tuning: first come, first served would queue each step behind every
+    hypothesis' first runs, and the longest chain would end the study alone on one core.
+    Ties go in the order submitted. Which run goes first changes the time only: each run is
+    the same wherever and whenever it runs."""
+
+    def __init__(self, pool: cf.Executor, slots: int):
+        self._pool, self._slots = pool, max(1, slots)
+        self._queue: list = []
+        self._order = itertools.count()
+        self._busy = 0
+        self._cond = threading.Condition()
+        self._closed = False
+        self._thread = threading.Thread(target=self._feed, daemon=True)
+        self._thread.start()
+
+    def submit(self, fn, /, *args, **kwargs):
+        fut = cf.Future()
+        with self._cond:
+            t0 = getattr(_STEP, "t0", None)
+            taken = 0.0 if t0 is None else time.perf_counter() - t0
+            heapq.heappush(self._queue, (-taken, next(self._order), fut, fn, args, kwargs))
+            self._cond.notify_all()
+        return fut
+
+    def _feed(self) -> None:
+        while True:
+            with self._cond:
+                while not self._closed and not (self._queue and self._busy < self._slots):
+                    self._cond.wait()
+                if self._closed:
+                    for *_, fut, _fn, _a, _k in self._queue:
+                        fut.cancel()
+                    return
+                _, _, fut, fn, args, kwargs = heapq.heappop(self._queue)
+                if not fut.set_running_or_notify_cancel():
+                    continue
+                self._busy += 1
+            try:
+                inner = self._pool.submit(fn, *args, **kwargs)
+            except BaseException as e:  # noqa: BLE001 - e.g. the pool is broken: the run's
+                fut.set_exception(e)    # error, reported by sweep
+                with self._cond:
+                    self._busy -= 1
+                continue
+            inner.add_done_callback(functools.partial(self._done, fut))
+
+    def _done(self, fut, inner) -> None:
+        with self._cond:
+            self._busy -= 1
+            self._cond.notify_all()
+        if inner.cancelled():
+            fut.cancel()
+        elif inner.exception() is not None:
+            fut.set_exception(inner.exception())
+        else:
+            fut.set_result(inner.result())
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        self._thread.join()
+
+
 def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_workers=None,
               progress=None, noise: dict | None = None, executor=None,
               shared: dict | None = None) -> list[dict]:
@@ -466,7 +561,6 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
     and dt/2 variants are the clean model's runs); they are not run again.
     Rows carry ``_spectra`` (envelope spectra at the tuned K_v) for the figures.
     """
-    import concurrent.futures as cf
     import multiprocessing as mp
 
     from ..sweeps import _quiet_sigint, default_start_method
@@ -485,12 +579,14 @@ def run_study(exp: Experiment, *, quick: bool = False, hypotheses=None, max_work
         # start the workers from this thread, before the hypotheses' threads exist (a fork
         # pool launches all of them at its first task)
         pool.submit(int).result()
+    queue = _LaterStepsFirst(pool, workers) if own else pool
     try:
         with cf.ThreadPoolExecutor(max_workers=len(hyps) or 1) as threads:
             parts = list(threads.map(lambda h: _study_hypothesis(
-                exp, h, quick, None, progress, noise, pool, shared), hyps))
+                exp, h, quick, None, progress, noise, queue, shared), hyps))
     finally:
         if own:
+            queue.shutdown()
             pool.shutdown(wait=True, cancel_futures=True)
     return [r for p in parts for r in p]
 
@@ -502,6 +598,7 @@ def _study_hypothesis(exp, h: Hypothesis, quick, max_workers, progress, noise,
     from ..tuning import TuningError
 
     say = progress or (lambda *_: None)
+    _STEP.t0 = time.perf_counter()  # this thread's hypothesis starts (_LaterStepsFirst)
     kv0 = exp.axes["x"].gains.kv
     kvs = [kv0 * f for f in KV_FACTORS]
     window = 1.5 if quick else None
@@ -520,14 +617,15 @@ def _study_hypothesis(exp, h: Hypothesis, quick, max_workers, progress, noise,
             row["needed"] = f"no line below {m:g} x the plausible values ({err})"
             break
         if _has_line(s[0]):
-            needed = hm
+            needed, found = hm, s[0]
             break
     if needed is None:
         row.setdefault("needed", f"no line up to {ESCALATION[-1]:g} x the plausible values")
         return rows
     say(f"  hypothesis: {needed.name} (needed for a line)")
+    # its run at the tuned K_v is the search's run that found the line: not made again
     r2 = study_one(exp, needed, kvs, dt_half=True, max_workers=max_workers, window=window,
-                   noise=noise, executor=executor)
+                   noise=noise, executor=executor, known={kv0: found})
     row["needed"] = f"a line from {needed.multiple:g} x the plausible values"
     return rows + [r2]
 
