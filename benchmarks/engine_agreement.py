@@ -1,13 +1,15 @@
 """The compiled engagement kernel against the shapely reference engine (issue 19's figures).
 
-    python benchmarks/engine_agreement.py [--programs N] [--no-jobs]
+    python benchmarks/engine_agreement.py [--programs N] [--no-jobs] [--resolution UM ...]
 
 1. Seeded random programs (the generator of tests/test_engagement_kernel.py), process alone:
    worst chip difference per tooth and step (max and 99.5 % quantile), and the relative
    differences of the RMS chip, the mean force and the removed area.
 2. The paper job and the slot-and-arc job, co-simulated with both engines: per section the
    mean cutting force, the RMS chip thickness and the table acceleration at k f_t (k = 1..3,
-   one DFT bin over the section's whole tooth periods), relative differences.
+   one DFT bin over the section's whole tooth periods), relative differences; with
+   ``--resolution``, the compiled engine at each dexel spacing given (um) against the one
+   shapely run (the error of the small lines falls as s^2).
 
 Not part of the test run.
 """
@@ -65,13 +67,20 @@ def _bin(x, t, f):
     return 2 * abs(np.mean((x - x.mean()) * np.exp(-2j * math.pi * f * t)))
 
 
-def job(name):
+def job(name, resolutions=(None,)):
     from cascade_tune.cosim import cosimulate
     from cascade_tune.experiment import load_experiment
 
     exp = load_experiment(name)
-    c = cosimulate(exp)
     r = cosimulate(exp, engine="shapely")
+    for res in resolutions:
+        if res is not None:
+            print(f"  dexel spacing {res:g} um:")
+        c = cosimulate(exp) if res is None else cosimulate(exp, resolution=res * 1e-6)
+        _compare(exp, c, r)
+
+
+def _compare(exp, c, r):
     cut = exp.process.cutter
     worst = dict(force=0.0, rms=0.0, acc=0.0, h=0.0)
     for lab in exp.sections:
@@ -108,11 +117,13 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--programs", type=int, default=8)
     ap.add_argument("--no-jobs", action="store_true")
+    ap.add_argument("--resolution", type=float, nargs="+", default=[None],
+                    help="dexel spacings of the compiled engine, um (default: its default)")
     args = ap.parse_args()
     random_programs(args.programs)
     if not args.no_jobs:
-        job("paper_2022")
-        job(str(HERE / "jobs" / "slot_arc" / "slot_arc.toml"))
+        job("paper_2022", args.resolution)
+        job(str(HERE / "jobs" / "slot_arc" / "slot_arc.toml"), args.resolution)
     return 0
 
 
