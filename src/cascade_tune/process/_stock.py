@@ -108,15 +108,27 @@ def _subtract(rows, i, n, lo, hi, cap):
     """Remove [lo, hi] from the ``n`` sorted intervals of line ``rows[i]``; returns the new
     count, or -1 if a split exceeds the capacity ``cap``. (The line is indexed in place: a
     view of the row per call costs the reference counting of a new array.)"""
-    if n == 0 or hi <= rows[i, 0] or lo >= rows[i, 2 * n - 1]:
+    if n == 0:
         return n
-    # first interval ending after lo
-    k0 = 0
-    while k0 < n and rows[i, 2 * k0 + 1] <= lo:
-        k0 += 1
-    if k0 == n or rows[i, 2 * k0] >= hi:
+    k0 = _first_cut(rows, i, n, lo, hi)
+    if k0 < 0:
         return n
     return _cut_from(rows, i, n, k0, lo, hi, cap)
+
+
+@njit(cache=True, inline="always")
+def _first_cut(rows, i, n, lo, hi):
+    """The first interval of line ``rows[i]`` (``n > 0`` intervals) that ``[lo, hi]`` cuts
+    (the first ending after ``lo``, if it starts before ``hi``), or -1: ``[lo, hi]`` lies
+    outside the line's material or in a gap of it."""
+    if hi <= rows[i, 0] or lo >= rows[i, 2 * n - 1]:
+        return -1
+    k0 = 0  # some interval ends after lo (the last one does)
+    while rows[i, 2 * k0 + 1] <= lo:
+        k0 += 1
+    if rows[i, 2 * k0] >= hi:
+        return -1
+    return k0
 
 
 @njit(cache=True, inline="always")
@@ -504,12 +516,8 @@ def _remove_convex_family(ivf, cntf, nl, v0, s, ph, cap, pu, pv, m):
         n = cntf[i]
         if hi <= lo or n == 0:
             continue
-        if hi <= ivf[i, 0] or lo >= ivf[i, 2 * n - 1]:
-            continue
-        q = 0  # the first interval ending after lo: none, or starting at hi or later, is air
-        while ivf[i, 2 * q + 1] <= lo:
-            q += 1
-        if ivf[i, 2 * q] >= hi:
+        q = _first_cut(ivf, i, n, lo, hi)
+        if q < 0:
             continue
         nn = _cut_from(ivf, i, n, q, lo, hi, cap)
         if nn < 0:
