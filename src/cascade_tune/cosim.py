@@ -238,7 +238,7 @@ def _first_calls(args, sweep_args) -> tuple[list, list]:
     here = [(stock_step, (k, tx, ty, zk, a["psi"][k], a["spin"][k], a["iv"], a["cnt"],
                           a["gp"], a["zb"], a["zt"], a["ap_fixed"], a["phi0"],
                           a["r_tooth"], a["coef"], a["H"][k], a["FT"][k], a["first"],
-                          a["last"], a["depth"], *tooth_directions(a["phi0"]))),
+                          a["last"], a["depth"], np.cos(a["phi0"]), np.sin(a["phi0"]))),
             (process_step, (tx, ty, a["psi"][k], a["spin"][k], a["seg"], a["bin_ptr"],
                             a["bin_seg"], a["core"], a["wpar"], a["phi0"], a["r_tooth"],
                             a["coef"], a["a_p"], a["H"][k], a["FT"][k], a["touched"]))]
