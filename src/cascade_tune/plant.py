@@ -147,8 +147,8 @@ def axis_plant(axis: Axis, rigid: bool = False) -> AxisPlant:
 @njit(cache=True, inline="always")
 def _tanh_real(x):
     """``tanh x = sign x · expm1(2|x|) / (expm1(2|x|) + 2)`` for ``|x| <= 20``, ``sign x``
-    beyond (where ``1 - |tanh x| < 1e-17``): odd, within 4e-16 of libm's ``tanh`` and ~1.6x
-    cheaper in the drive step, which takes four per axis and step (the friction of
+    beyond (where ``1 - |tanh x| < 1e-17``): odd, within 4e-16 of libm's ``tanh`` and 16 vs
+    27 ns per call in a loop; the drive step takes four per axis and step (the friction of
     :func:`_derivative`)."""
     a = abs(x)
     if a > 20.0:
