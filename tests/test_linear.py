@@ -13,6 +13,7 @@ from cascade_tune.freqresp import default_omega
 from cascade_tune.linear import delay_ss, linear_model, motor_ss, plant_ss
 from cascade_tune.margins import (
     Margins,
+    frd_stability_margins,
     grid_peak,
     is_stable,
     loop_margins,
@@ -320,3 +321,27 @@ def test_grid_peak_of_a_sampled_resonance_and_batched():
     for k in range(3):
         f1, p1, _ = grid_peak(w, np.abs(Hb[k]), (1.0, 150.0))
         assert (fb[k], pb[k]) == (f1, p1)
+
+
+def test_frd_stability_margins_equal_python_control(machine):
+    """The array-evaluated FRD margins are python-control's ``stability_margins`` numbers:
+    the three loops of both axes at the shipped and at detuned gains, a loop with several
+    crossovers, and a noisy FRD (as measured data are), every list equal to 1e-12."""
+    cases = []
+    for ax in machine.axes.values():
+        for f in (1.0, 2.5):
+            g = dataclasses.replace(ax.gains, kv=ax.gains.kv * f, kp=ax.gains.kp * f)
+            lin = linear_model(ax, g)
+            w = default_omega(0.01, 4000.0, 4000)
+            cases += [lin.frd(v, w) for v in lin.OPEN_LOOPS.values()]
+    rng = np.random.default_rng(3)
+    L = cases[1]
+    noisy = np.asarray(L.frdata)[0, 0] * (1 + 0.05 * rng.standard_normal(len(L.omega)))
+    cases.append(ct.frd(noisy, L.omega))
+    for L in cases:
+        ref = ct.stability_margins(L, returnall=True)
+        ours = frd_stability_margins(L.omega, np.asarray(L.frdata)[0, 0])
+        for r, o in zip(ref, ours, strict=True):
+            r = np.atleast_1d(np.asarray(r, float))
+            assert o.shape == r.shape
+            np.testing.assert_allclose(o, r, rtol=1e-12, atol=0)

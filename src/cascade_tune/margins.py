@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import control as ct
 import numpy as np
+from scipy.interpolate import splev, splprep
+from scipy.optimize import brentq, minimize_scalar
 
 from .errors import InputError
 from .freqresp import default_omega, ss_frequency_response
@@ -25,6 +27,7 @@ __all__ = [
     "Resonance",
     "loop_margins",
     "margins_from_response",
+    "frd_stability_margins",
     "resonance",
     "resonance_from_response",
     "grid_peak",
@@ -98,7 +101,8 @@ class Margins:
 
     @classmethod
     def from_frd(cls, L: ct.FrequencyResponseData) -> Margins:
-        """Margins of a SISO open loop given as an FRD, by :func:`control.stability_margins`.
+        """Margins of a SISO open loop given as an FRD, by python-control's method
+        (:func:`frd_stability_margins`, equal to :func:`control.stability_margins`).
 
         python-control finds every crossing on its spline through the samples; from its
         lists: ``gain_margin`` is the smallest factor ``> 1`` (a phase crossover with
@@ -108,8 +112,7 @@ class Margins:
         """
         w = np.asarray(L.omega, float)
         H = np.asarray(L.frdata)[0, 0]
-        GM, PM, SM, w180, wc, _ = (np.atleast_1d(np.asarray(v, float))
-                                   for v in ct.stability_margins(L, returnall=True))
+        GM, PM, SM, w180, wc, _ = frd_stability_margins(w, H)
         up = GM > 1.0
         i = int(np.argmin(np.where(up, GM, np.inf))) if up.any() else -1
         j = int(np.argmin(np.abs(PM))) if len(PM) else -1
@@ -128,6 +131,65 @@ class Margins:
             crossovers=tuple((float(f), float(m)) for f, m in zip(wc / (2 * math.pi), PM,
                                                                   strict=True)),
         )
+
+
+def frd_stability_margins(omega, H):
+    """:func:`control.stability_margins` (``returnall=True``) of the SISO frequency response
+    ``H`` on ``omega``, by python-control's own FRD method, with its spline evaluated on
+    whole arrays.
+
+    The same steps as python-control (0.10): the interpolating cubic spline through the
+    samples (``FRD(smooth=True)``: :func:`scipy.interpolate.splprep` in ``omega``, weights
+    ``1 / (|H| + 0.001)``, ``s = 0``); the sign changes of ``arg(-H)``, of ``|H| - 1`` and of
+    the slope of ``|1 + H|`` on the grid; each refined by :func:`scipy.optimize.brentq`
+    (crossovers) or :func:`scipy.optimize.minimize_scalar` (distance to -1) on the spline.
+    python-control evaluates the spline one frequency at a time (about 0.5 s per call on a
+    4000-point grid, most of every margin check); here the grid is evaluated in one call of
+    :func:`scipy.interpolate.splev`, which computes each point exactly as the scalar call
+    does, so the results are the same numbers (a test compares them).
+
+    Returns
+    -------
+    GM, PM, SM, w_180, w_c, w_stab : ndarray
+        Gain margins (at the phase crossovers ``w_180`` with ``Re H <= 0``), phase margins in
+        degrees (at the gain crossovers ``w_c``), distances to -1 (at their local minima
+        ``w_stab``); frequencies in rad/s.
+    """
+    w = np.asarray(omega, float)
+    H = np.asarray(H, complex)
+    if w.size < 2:
+        raise InputError("stability margins need at least 2 frequencies")
+    k = 3 if w.size > 3 else w.size - 1
+    tck, _ = splprep(u=w, x=[H.real, H.imag], w=1.0 / (np.abs(H) + 0.001), s=0.0, k=k)
+
+    def resp(x):
+        re, im = splev(np.atleast_1d(np.asarray(x, float)), tck)
+        return re + 1j * im
+
+    def mod1(x):  # |H| - 1 (scalar, for the root finders)
+        return float(np.abs(resp(x)[0])) - 1.0
+
+    def arg180(x):  # arg(-H)
+        return float(np.angle(-resp(x)[0]))
+
+    def dstab(x):  # |1 + H|
+        return float(np.abs(resp(x)[0] + 1.0))
+
+    Hg = resp(w)
+    i = np.nonzero(np.diff(np.sign(np.angle(-Hg))))[0]
+    i = i[np.real(Hg[i]) <= 0]
+    w180 = np.array([brentq(arg180, w[j], w[j + 1]) for j in i], float)
+    i = np.nonzero(np.diff(np.sign(np.abs(Hg) - 1.0)))[0]
+    wc = np.array([brentq(mod1, w[j], w[j + 1]) for j in i], float)
+    i, = np.nonzero(np.diff(np.sign(np.diff(np.abs(Hg + 1.0)))) > 0)
+    ws = np.array([minimize_scalar(dstab, bracket=(w[j], w[j + 1])).x for j in i], float)
+    ws = ws[(ws >= w[0]) * (ws <= w[-1])]
+    with np.errstate(divide="ignore"):
+        GM = 1.0 / np.abs(resp(w180)) if w180.size else np.array([])
+    PM = (np.remainder(np.angle(resp(wc), deg=True), 360.0) - 180.0 if wc.size
+          else np.array([]))
+    SM = np.abs(resp(ws) + 1.0) if ws.size else np.array([])
+    return GM, PM, SM, w180, wc, ws
 
 
 def _unwrapped_phase(L: np.ndarray) -> np.ndarray:
