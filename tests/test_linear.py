@@ -345,3 +345,34 @@ def test_frd_stability_margins_equal_python_control(machine):
             r = np.atleast_1d(np.asarray(r, float))
             assert o.shape == r.shape
             np.testing.assert_allclose(o, r, rtol=1e-12, atol=0)
+
+
+def _interconnect(blocks, inputs, outputs, ignore):
+    """The same wiring by ``control.interconnect`` (numerical linearisation)."""
+    consumed = {u for b in blocks for u in b.input_labels} | set(outputs)
+    unused = sorted({y for b in blocks for y in b.output_labels} - consumed)
+    return ct.interconnect(list(blocks), inplist=list(inputs), outlist=list(outputs),
+                           inputs=list(inputs), outputs=list(outputs),
+                           ignore_inputs=list(ignore), ignore_outputs=unused)
+
+
+@pytest.mark.parametrize("rigid", [False, True])
+def test_block_algebra_equals_control_interconnect(machine, rigid):
+    """Every model of the cascade wired by block algebra (``linear._connect``) equals
+    ``control.interconnect``'s: the same matrices (to rounding: measured 2e-16 of the
+    largest entry) and the same state, input and output labels."""
+    from cascade_tune.linear import _connect
+    lin = linear_model(machine.axes["y"], rigid=rigid)
+    for name, spec in lin._specs.items():
+        blocks = [lin._blocks[b] for b in spec.blocks]
+        ours = _connect(blocks, spec.inputs, spec.outputs, spec.ignore)
+        ref = _interconnect(blocks, spec.inputs, spec.outputs, spec.ignore)
+        assert list(ours.state_labels) == list(ref.state_labels), name
+        assert list(ours.input_labels) == list(ref.input_labels), name
+        assert list(ours.output_labels) == list(ref.output_labels), name
+        for M, R in zip((ours.A, ours.B, ours.C, ours.D), (ref.A, ref.B, ref.C, ref.D),
+                        strict=True):
+            np.testing.assert_allclose(M, R, rtol=1e-12, atol=1e-12 * max(np.abs(R).max(), 1))
+    with pytest.raises(ValueError, match="connected to nothing"):
+        spec = lin._specs["speed_open"]
+        _connect([lin._blocks[b] for b in spec.blocks], spec.inputs, spec.outputs, ())

@@ -645,19 +645,82 @@ def linear_model(axis: Axis, gains: CascadeGains | None = None, *, rigid: bool =
 
 
 def _connect(blocks, inputs, outputs, ignore=(), name=None) -> ct.StateSpace:
-    """``control.interconnect`` by signal names; every block output not listed is simply
-    not used (ignored explicitly), unused *inputs* must be listed in ``ignore``. A signal
-    listed twice as an output gets a unique label (``name#2``)."""
+    """The interconnection of LTI ``blocks`` by signal names, as ``control.interconnect``
+    wires them: every block input is fed by the block output of the same name and by the
+    external input of that name (both summed), unused block outputs are simply not used,
+    unused block *inputs* must be listed in ``ignore``. A signal listed twice as an output
+    gets a unique label (``name#2``); an output may also name a block input.
+
+    The closed system by block algebra (e.g. Skogestad & Postlethwaite, *Multivariable
+    Feedback Control*, 2nd ed., Sect. 3.2): the stacked blocks ``x' = A x + B u_b``,
+    ``y_b = C x + D u_b`` with ``u_b = K y_b + E u`` give ``y_b = W (C x + D E u)``,
+    ``W = (I - D K)^-1`` (invertible for a loop-free wiring, ``D K`` nilpotent). python-control
+    obtains the same matrices by linearising the interconnected system numerically (about
+    40 ms per call, the largest cost of building a model); a test compares both.
+    """
     inputs, outputs = list(inputs), list(outputs)
-    consumed = {u for b in blocks for u in b.input_labels} | set(outputs)
-    unused_out = sorted({y for b in blocks for y in b.output_labels} - consumed)
-    labels, seen = [], {}
+    y_lab = [y for b in blocks for y in b.output_labels]
+    u_lab = [u for b in blocks for u in b.input_labels]
+    y_of = {}
+    for q, y in enumerate(y_lab):
+        if y in y_of:
+            raise ValueError(f"signal {y!r} is the output of two blocks")
+        y_of[y] = q
+    ignored = set(ignore)
+    K = np.zeros((len(u_lab), len(y_lab)))
+    E = np.zeros((len(u_lab), len(inputs)))
+    for p, u in enumerate(u_lab):
+        fed = False
+        if u in y_of:
+            K[p, y_of[u]] = 1.0
+            fed = True
+        for e, name_e in enumerate(inputs):
+            if name_e == u:
+                E[p, e] = 1.0
+                fed = True
+        if not fed and u not in ignored:
+            raise ValueError(f"block input {u!r} is connected to nothing and not ignored")
+    nx = [b.nstates for b in blocks]
+    nu = [b.ninputs for b in blocks]
+    ny = [b.noutputs for b in blocks]
+    A = _block_rows([b.A for b in blocks], nx, nx)
+    B = _block_rows([b.B for b in blocks], nx, nu)
+    C = _block_rows([b.C for b in blocks], ny, nx)
+    D = _block_rows([b.D for b in blocks], ny, nu)
+    W = np.linalg.solve(np.eye(len(y_lab)) - D @ K, np.eye(len(y_lab)))
+    Cy, Dy = W @ C, W @ D @ E              # y_b = Cy x + Dy u
+    Cu, Du = K @ Cy, K @ Dy + E            # u_b = Cu x + Du u
+    rows_C, rows_D, labels, seen = [], [], [], {}
     for o in outputs:
+        if o in y_of:
+            rows_C.append(Cy[y_of[o]])
+            rows_D.append(Dy[y_of[o]])
+        elif o in u_lab:
+            p = u_lab.index(o)
+            rows_C.append(Cu[p])
+            rows_D.append(Du[p])
+        else:
+            raise ValueError(f"output {o!r} is no signal of the blocks")
         seen[o] = seen.get(o, 0) + 1
         labels.append(o if seen[o] == 1 else f"{o}#{seen[o]}")
-    return ct.interconnect(list(blocks), inplist=inputs, outlist=outputs, inputs=inputs,
-                           outputs=labels, ignore_inputs=list(ignore),
-                           ignore_outputs=unused_out, name=name)
+    states = [f"{b.name}_{x}" for b in blocks for x in b.state_labels]
+    n = len(states)
+    return ct.ss(A + B @ Cu, B @ Du, np.reshape(rows_C, (len(outputs), n)),
+                 np.reshape(rows_D, (len(outputs), len(inputs))), inputs=inputs,
+                 outputs=labels, states=states, name=name)
+
+
+def _block_rows(mats, rows, cols) -> np.ndarray:
+    """The block-diagonal matrix of ``mats`` (block ``k`` is ``rows[k] x cols[k]``, possibly
+    empty)."""
+    out = np.zeros((sum(rows), sum(cols)))
+    r = c = 0
+    for M, nr, nc in zip(mats, rows, cols, strict=True):
+        if nr and nc:
+            out[r:r + nr, c:c + nc] = np.reshape(M, (nr, nc))
+        r += nr
+        c += nc
+    return out
 
 
 def _named(sys: ct.StateSpace, name: str) -> ct.StateSpace:
