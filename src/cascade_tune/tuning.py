@@ -457,7 +457,8 @@ class _Axis:
         """Compliance peak (Hz, m/N) in f_range on the evaluator's grid, refined on the exact
         response (:func:`~cascade_tune.margins.refined_peak`)."""
         ev = self.ev
-        r = refined_peak(lambda w: ev.responses(kv, kp, ti, omega=w)["compliance"],
+        r = refined_peak(lambda w: ev.responses(kv, kp, ti, omega=w,
+                                                which=("compliance",))["compliance"],
                          self.f_range, ev.omega,
                          mag=np.abs(ev.responses(kv, kp, ti, which=("compliance",))["compliance"]))
         return r.frequency_hz, r.peak
