@@ -1,6 +1,7 @@
 """The compiled engagement kernel against the shapely reference engine (issue 19's figures).
 
     python benchmarks/engine_agreement.py [--programs N] [--no-jobs] [--resolution UM ...]
+                                          [--dt-half]
 
 1. Seeded random programs (the generator of tests/test_engagement_kernel.py), process alone:
    worst chip difference per tooth and step (max and 99.5 % quantile), and the relative
@@ -9,7 +10,9 @@
    mean cutting force, the RMS chip thickness and the table acceleration at k f_t (k = 1..3,
    one DFT bin over the section's whole tooth periods), relative differences; with
    ``--resolution``, the compiled engine at each dexel spacing given (um) against the one
-   shapely run (the error of the small lines falls as s^2).
+   shapely run (the error of the small lines falls with s); with ``--dt-half``, both engines
+   again at dt/2: how far each k f_t line moves with the time step (its numerical resolution
+   at the job's dt) beside the engines' difference at either step.
 
 Not part of the test run.
 """
@@ -80,6 +83,46 @@ def job(name, resolutions=(None,)):
         _compare(exp, c, r)
 
 
+def _lines(exp, res):
+    """``{(section, axis, k): |a(k f_t)|}`` of a run, as in :func:`_compare`."""
+    cut = exp.process.cutter
+    out = {}
+    for lab in exp.sections:
+        sl = res.section(lab)
+        t = res.t[sl]
+        w = float(exp.setpoints.spindle_speed[int(round(t[len(t) // 2] / exp.dt))])
+        ft = cut.tooth_passing_frequency(w)
+        k1 = int(round(int((t[-1] - t[0]) * ft) / ft / exp.dt))
+        sc = slice(sl.start, sl.start + k1)
+        for ax in ("x", "y"):
+            for k in (1, 2, 3):
+                out[(lab, ax, k)] = _bin(res[f"{ax}.a_table"][sc], res.t[sc], k * ft)
+    return out
+
+
+def dt_half(name):
+    """Each k f_t line at the job's dt and at dt/2, both engines."""
+    from cascade_tune.cosim import cosimulate
+    from cascade_tune.experiment import load_experiment
+
+    exp = load_experiment(name)
+    half = exp.with_dt(exp.dt / 2)
+    L = {(e.dt, eng): _lines(e, cosimulate(e, engine=eng))
+         for e in (exp, half) for eng in ("shapely", "compiled")}
+    worst = dict(step=0.0, eng=0.0, eng_half=0.0)
+    for key, r1 in L[(exp.dt, "shapely")].items():
+        r2 = L[(half.dt, "shapely")][key]
+        c1, c2 = L[(exp.dt, "compiled")][key], L[(half.dt, "compiled")][key]
+        print(f"  {exp.name} {key[0]} a_{key[1]}({key[2]} f_t): shapely {r1:.4g} m/s^2, at dt/2 "
+              f"{r2:.4g} ({(r2 / r1 - 1) * 100:+.2f} %); compiled vs shapely "
+              f"{_rel(c1, r1) * 100:.3f} % at dt, {_rel(c2, r2) * 100:.3f} % at dt/2")
+        worst["step"] = max(worst["step"], _rel(r2, r1))
+        worst["eng"] = max(worst["eng"], _rel(c1, r1))
+        worst["eng_half"] = max(worst["eng_half"], _rel(c2, r2))
+    print(f"worst over {exp.name}'s lines: change with dt/2 {worst['step'] * 100:.2f} %, engines "
+          f"{worst['eng'] * 100:.3f} % at dt, {worst['eng_half'] * 100:.3f} % at dt/2")
+
+
 def _compare(exp, c, r):
     cut = exp.process.cutter
     worst = dict(force=0.0, rms=0.0, acc=0.0, h=0.0)
@@ -119,11 +162,16 @@ def main() -> int:
     ap.add_argument("--no-jobs", action="store_true")
     ap.add_argument("--resolution", type=float, nargs="+", default=[None],
                     help="dexel spacings of the compiled engine, um (default: its default)")
+    ap.add_argument("--dt-half", action="store_true",
+                    help="also both engines at dt/2: the k f_t lines' change with the step")
     args = ap.parse_args()
     random_programs(args.programs)
     if not args.no_jobs:
         job("paper_2022", args.resolution)
         job(str(HERE / "jobs" / "slot_arc" / "slot_arc.toml"), args.resolution)
+    if args.dt_half:
+        dt_half("paper_2022")
+        dt_half(str(HERE / "jobs" / "slot_arc" / "slot_arc.toml"))
     return 0
 
 
