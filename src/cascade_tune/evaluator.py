@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .filters import coefficient_response, coefficients, section_arrays
 from .filters import frequency_response as filter_response
-from .filters import section_arrays
 from .filters import state_space as filter_state_space
 from .freqresp import default_omega, lft_delays, ss_frequency_response
 from .linear import _connect, linear_model, setpoint_filter_ss
@@ -65,6 +65,7 @@ class CascadeEvaluator:
         self.r = axis.r
         self.omega = default_omega() if omega is None else np.asarray(omega, float)
         self.filters = section_arrays(axis.filters)
+        self._filter_coef = coefficients(*self.filters)
         lin = linear_model(axis, current, rigid=rigid, pade_order=pade_order,
                            operating_point=operating_point)
         self.lin = lin
@@ -132,7 +133,9 @@ class CascadeEvaluator:
         s = 1j * w
         DM = np.exp(-s * self.delays.torque)
         Dw = np.exp(-s * self.delays.speed_ref)
-        a = DM * (kp + (kp / ti) / s) * filter_response(*self._filt(filt), w)  # D_M F C_w
+        F = (coefficient_response(self._filter_coef, w) if filt is None
+             else filter_response(*self._filt(filt), w))
+        a = DM * (kp + (kp / ti) / s) * F  # D_M F C_w
         Lw = a * H[:, 0, 0]
         out = {}
         if "speed_open" in which:

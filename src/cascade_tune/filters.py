@@ -81,7 +81,13 @@ def frequency_response(f_num, zeta_num, f_den, zeta_den, omega) -> np.ndarray:
 
     An empty last axis gives 1 (no filter).
     """
-    b2, b1, b0, a1, a0 = (c[..., None] for c in coefficients(f_num, zeta_num, f_den, zeta_den))
+    return coefficient_response(coefficients(f_num, zeta_num, f_den, zeta_den), omega)
+
+
+def coefficient_response(coef, omega) -> np.ndarray:
+    """:func:`frequency_response` from the sections' :func:`coefficients` ``(b2, b1, b0, a1,
+    a0)`` (for a caller that evaluates the same filters at many frequencies)."""
+    b2, b1, b0, a1, a0 = (c[..., None] for c in coef)
     s = 1j * np.asarray(omega, float)
     H = (b2 * s**2 + b1 * s + b0) / (s**2 + a1 * s + a0)
     return np.prod(H, axis=-2)
