@@ -37,6 +37,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import fft as spfft
 
 from .errors import ArgumentError
 
@@ -139,7 +140,7 @@ def _peak(r, fs) -> float | None:
         return None
     w = np.hanning(n)[:, None]
     nf = 8 * n
-    P = (np.abs(np.fft.rfft(r * w, n=nf, axis=0)) ** 2).sum(axis=1)
+    P = (np.abs(spfft.rfft(r * w, n=nf, axis=0)) ** 2).sum(axis=1)
     P[0] = 0.0
     i = int(np.argmax(P))
     if P[i] <= 0:
