@@ -125,27 +125,33 @@ def test_agreement_check_can_fail(steel):
 
 
 def test_subtract_equals_set_arithmetic():
+    """Interval subtraction against set arithmetic on a grid; every end point keeps its
+    slope (interval m: a, b, g_a, g_b at 4 m ..), the two new ones get the cut's."""
     rng = np.random.default_rng(1)
     grid = np.linspace(0, 1, 2001)
     for _ in range(300):
         n = int(rng.integers(0, 5))
         ends = np.sort(rng.uniform(0, 1, 2 * n))
-        line = np.zeros(2 * 8)
-        line[:2 * n] = ends
+        line = np.zeros(4 * 8)
+        line[0:4 * n:4], line[1:4 * n:4] = ends[0::2], ends[1::2]
+        line[2:4 * n:4], line[3:4 * n:4] = ends[0::2] + 10.0, ends[1::2] + 10.0  # slope tags
         lo, hi = np.sort(rng.uniform(-0.1, 1.1, 2))
         mask = np.zeros(grid.size, bool)
         for k in range(n):
             mask |= (grid > ends[2 * k]) & (grid < ends[2 * k + 1])
         want = mask & ~((grid >= lo) & (grid <= hi))
-        m = _stock._subtract(line[None], 0, n, lo, hi, 8)
+        m = _stock._subtract(line[None], 0, n, lo, hi, 8, -1.0, -2.0)
         got = np.zeros(grid.size, bool)
         for k in range(m):
-            assert line[2 * k] < line[2 * k + 1]
-            got |= (grid > line[2 * k]) & (grid < line[2 * k + 1])
+            assert line[4 * k] < line[4 * k + 1]
+            got |= (grid > line[4 * k]) & (grid < line[4 * k + 1])
         assert np.array_equal(got, want)
+        for k in range(m):
+            for u, g in ((line[4 * k], line[4 * k + 2]), (line[4 * k + 1], line[4 * k + 3])):
+                assert g == (-1.0 if u == lo else (-2.0 if u == hi else u + 10.0))
     # a split beyond the capacity is reported, not written
-    line = np.array([0.0, 1.0, 2.0, 3.0])
-    assert _stock._subtract(line[None], 0, 2, 0.4, 0.6, 2) == -1
+    line = np.array([0.0, 1.0, 0, 0, 2.0, 3.0, 0, 0])
+    assert _stock._subtract(line[None], 0, 2, 0.4, 0.6, 2, 0.0, 0.0) == -1
 
 
 def test_convex_hull_equals_qhull_on_fans_and_degenerate_sets():
@@ -222,6 +228,44 @@ def test_stock_area_point_location_and_convex_removal():
     assert _stock.remove_convex(iv, cnt, gp, 0, xy[:, 0].copy(), xy[:, 1].copy())
     assert a0 - st.area() == pytest.approx(poly.intersection(sq).area, rel=1e-3)
     assert st.polygon().symmetric_difference(poly.difference(sq)).area < 1e-3 * sq.area
+
+
+@pytest.mark.parametrize("angle_deg, frac", [(45.0, 0.5), (0.9, 0.5), (60.0, 0.3),
+                                              (80.0, 0.3)])
+def test_a_corner_between_two_lines_is_kept(angle_deg, frac):
+    """A cut's vertex between two lines (a wedge pointing into the material, its edges at
+    ``angle_deg`` to the lines' normal, its apex at ``frac`` of the strip) is where the two
+    edges through the lines' end points meet: a ray along the lines through the apex
+    measures the exact depth to it (rounding). The chord between the lines cuts that corner
+    by ``2 d1 d2 tan(angle) / s`` (d1, d2: the apex's distances to the lines; 5 um for a
+    right angle midway, 78 nm for the 1.8 deg turn of an edge-tip sample per step), which is
+    what the lines give without the end points' slopes, and what they keep where the corner
+    lies farther than s from the chord (80 deg: 24 um; ``_stock._kink``)."""
+    wp = Workpiece.rectangle(0.01, 0.01, center=(0.005, 0.005), a_p=1e-3)
+    st = DexelStock(wp, [(-np.inf, np.inf)])
+    iv, cnt, gp = st.iv, st.cnt, st.gp
+    s = gp[2]
+    i = 500
+    y_v = gp[1] + (i + gp[5] + frac) * s  # the apex, between lines i and i + 1
+    x_v = 0.005
+    t = math.tan(math.radians(angle_deg))  # |du/dv| of the edges
+    h = 2e-3
+    wedge = np.array([[x_v - h * t, y_v - h], [x_v, y_v], [x_v - h * t, y_v + h],
+                      [x_v - h * t - 3e-3, y_v + h], [x_v - h * t - 3e-3, y_v - h]])
+    assert _stock.remove_convex(iv, cnt, gp, 0, wedge[:, 0].copy(), wedge[:, 1].copy())
+    ex = x_v + 1e-3
+    d1, d2 = frac * s, (1 - frac) * s
+    corner = 2 * d1 * d2 * t / s  # the chord's error at the apex
+    depth = _stock._ray_chip(iv, cnt, gp, 0, ex, y_v, -1.0, 0.0, 5e-3)
+    if corner <= s:
+        assert depth == pytest.approx(1e-3, abs=1e-12)
+    else:  # a corner farther than s from the chord: the chord
+        assert depth - 1e-3 == pytest.approx(corner, rel=1e-6)
+    # the same cut without the slopes: the chord's corner error
+    iv[..., 2::4] = np.nan
+    iv[..., 3::4] = np.nan
+    chord = _stock._ray_chip(iv, cnt, gp, 0, ex, y_v, -1.0, 0.0, 5e-3)
+    assert chord - 1e-3 == pytest.approx(corner, rel=1e-6)
 
 
 def test_two_pass_job_second_pass_cuts_with_the_force_of_the_first():

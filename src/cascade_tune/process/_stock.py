@@ -9,12 +9,17 @@ across them (``(u, v) = (x, y)`` for family 0, ``(y, x)`` for family 1); line ``
 ``v_i = v0 + (i + phase) s``.
 
 Material removal is exact on every line: the convex sweep polygon of a tooth over a block
-(docs/model.md §2.7) cuts one interval out of each line it crosses. Between two lines the
-material is reconstructed by *trapezoids*: every interval on line ``i`` that overlaps an
-interval on line ``i + 1`` spans with it the trapezoid of their end points; an interval
-overlapping none ends in a triangle reaching half way to the next line. For a straight
-boundary the trapezoid edges lie on it; for a curved one of radius ``R`` the chord error is
-``s^2 / (8 R sin^2 a)`` at the angle ``a`` between boundary and lines.
+(docs/model.md §2.7) cuts one interval out of each line it crosses, and each new end point
+keeps the slope of the polygon edge that made it. Between two lines the material is
+reconstructed by *trapezoids*: every interval on line ``i`` that overlaps an interval on line
+``i + 1`` spans with it the trapezoid of their end points; an interval overlapping none ends
+in a triangle reaching half way to the next line. For a straight boundary the trapezoid
+edges lie on it; for a curved one of radius ``R`` the chord error is ``s^2 / (8 R sin^2 a)``
+at the angle ``a`` between boundary and lines. Where the lines of the two end points of a
+side run on edges that meet between the lines (a vertex of a polygon, e.g. an edge-tip
+sample, or the crossing of two cuts), the side is the two edges up to their intersection
+(:func:`_kink`): the trapezoid's chord would cut that corner by up to ``(s/2) tan(d/2)``
+at a turn ``d`` of the boundary.
 
 Chip thickness (docs/model.md §2.8, paper Sect. 3.2): the distance from the edge tip ``E``
 back along the ray to the tool centre ``T`` to the first point outside the material, 0 if
@@ -26,7 +31,10 @@ trapezoids and follows the union of the clipped intervals from ``E`` on.
 
 Array layout
 ------------
-iv : float64[L, 2, nl, 2 K]  interval end points (a0, b0, a1, b1, ...) per layer, family, line
+iv : float64[L, 2, nl, 4 K]  per layer, family and line, interval ``m`` in ``4 m .. 4 m + 3``:
+                             its end points ``a, b`` and the slopes ``du/dv`` of the boundary
+                             there (NaN: not known); an end point and its slope share a cache
+                             line
 cnt : int64[L, 2, nl]        number of intervals per line
 gp : float64[8]              ``[x0, y0, s, n0, n1, phase, K, 0]``: origin, spacing, number of
                              lines of each family, phase of the lines, capacity
@@ -77,12 +85,12 @@ def _find(iv, lay, fam, i, n, u):
     k = -1
     while lo <= hi:  # last interval with a <= u
         m = (lo + hi) >> 1
-        if iv[lay, fam, i, 2 * m] <= u:
+        if iv[lay, fam, i, 4 * m] <= u:
             k = m
             lo = m + 1
         else:
             hi = m - 1
-    if k >= 0 and u <= iv[lay, fam, i, 2 * k + 1]:
+    if k >= 0 and u <= iv[lay, fam, i, 4 * k + 1]:
         return k
     return -1
 
@@ -95,25 +103,27 @@ def _overlaps(iv, lay, fam, i, n, lo, hi):
     k = -1
     while a <= b:  # last interval with start < hi
         m = (a + b) >> 1
-        if iv[lay, fam, i, 2 * m] < hi:
+        if iv[lay, fam, i, 4 * m] < hi:
             k = m
             a = m + 1
         else:
             b = m - 1
-    return k >= 0 and iv[lay, fam, i, 2 * k + 1] > lo
+    return k >= 0 and iv[lay, fam, i, 4 * k + 1] > lo
 
 
 @njit(cache=True, **NO_REFCOUNT)
-def _subtract(rows, i, n, lo, hi, cap):
+def _subtract(rows, i, n, lo, hi, cap, g_lo, g_hi):
     """Remove [lo, hi] from the ``n`` sorted intervals of line ``rows[i]``; returns the new
-    count, or -1 if a split exceeds the capacity ``cap``. (The line is indexed in place: a
-    view of the row per call costs the reference counting of a new array.)"""
+    count, or -1 if a split exceeds the capacity ``cap``. ``g_lo``, ``g_hi``: the slopes
+    ``du/dv`` of the removed region's boundary at ``lo`` and ``hi`` (NaN: not known), kept
+    with the new end points. (The line is indexed in place: a view of the row per call costs
+    the reference counting of a new array.)"""
     if n == 0:
         return n
     k0 = _first_cut(rows, i, n, lo, hi)
     if k0 < 0:
         return n
-    return _cut_from(rows, i, n, k0, lo, hi, cap)
+    return _cut_from(rows, i, n, k0, lo, hi, cap, g_lo, g_hi)
 
 
 @njit(cache=True, inline="always")
@@ -121,26 +131,28 @@ def _first_cut(rows, i, n, lo, hi):
     """The first interval of line ``rows[i]`` (``n > 0`` intervals) that ``[lo, hi]`` cuts
     (the first ending after ``lo``, if it starts before ``hi``), or -1: ``[lo, hi]`` lies
     outside the line's material or in a gap of it."""
-    if hi <= rows[i, 0] or lo >= rows[i, 2 * n - 1]:
+    if hi <= rows[i, 0] or lo >= rows[i, 4 * n - 3]:
         return -1
     k0 = 0  # some interval ends after lo (the last one does)
-    while rows[i, 2 * k0 + 1] <= lo:
+    while rows[i, 4 * k0 + 1] <= lo:
         k0 += 1
-    if rows[i, 2 * k0] >= hi:
+    if rows[i, 4 * k0] >= hi:
         return -1
     return k0
 
 
 @njit(cache=True, inline="always")
-def _cut_from(rows, i, n, k0, lo, hi, cap):
+def _cut_from(rows, i, n, k0, lo, hi, cap, g_lo, g_hi):
     """:func:`_subtract` once ``k0``, the first interval ending after ``lo``, is known to
-    start before ``hi``."""
+    start before ``hi``. End points move with their slopes (the four values of an
+    interval)."""
     # last interval starting before hi
     k1 = k0
-    while k1 + 1 < n and rows[i, 2 * (k1 + 1)] < hi:
+    while k1 + 1 < n and rows[i, 4 * (k1 + 1)] < hi:
         k1 += 1
-    a0 = rows[i, 2 * k0]
-    b1 = rows[i, 2 * k1 + 1]
+    a0 = rows[i, 4 * k0]
+    b1 = rows[i, 4 * k1 + 1]
+    g_b1 = rows[i, 4 * k1 + 3]
     keep_left = a0 < lo
     keep_right = b1 > hi
     n_new = (1 if keep_left else 0) + (1 if keep_right else 0)
@@ -151,31 +163,45 @@ def _cut_from(rows, i, n, k0, lo, hi, cap):
     if delta != 0:  # shift the tail
         if delta > 0:
             for q in range(n - 1, k1, -1):
-                rows[i, 2 * (q + delta)] = rows[i, 2 * q]
-                rows[i, 2 * (q + delta) + 1] = rows[i, 2 * q + 1]
+                _move_interval(rows, i, 4 * q, 4 * (q + delta))
         else:
             for q in range(k1 + 1, n):
-                rows[i, 2 * (q + delta)] = rows[i, 2 * q]
-                rows[i, 2 * (q + delta) + 1] = rows[i, 2 * q + 1]
+                _move_interval(rows, i, 4 * q, 4 * (q + delta))
     w = k0
-    if keep_left:
-        rows[i, 2 * w] = a0
-        rows[i, 2 * w + 1] = lo
+    if keep_left:  # a0 and its slope stay where they are
+        rows[i, 4 * w + 1] = lo
+        rows[i, 4 * w + 3] = g_lo
         w += 1
     if keep_right:
-        rows[i, 2 * w] = hi
-        rows[i, 2 * w + 1] = b1
+        rows[i, 4 * w] = hi
+        rows[i, 4 * w + 1] = b1
+        rows[i, 4 * w + 2] = g_hi
+        rows[i, 4 * w + 3] = g_b1
     return n + delta
 
 
 @njit(cache=True, inline="always")
+def _move_interval(rows, i, src, dst):
+    """Copy the four values of an interval (end points, slopes) of line ``rows[i]``."""
+    a = rows[i, src]
+    b = rows[i, src + 1]
+    ga = rows[i, src + 2]
+    gb = rows[i, src + 3]
+    rows[i, dst] = a
+    rows[i, dst + 1] = b
+    rows[i, dst + 2] = ga
+    rows[i, dst + 3] = gb
+
+
+@njit(cache=True, inline="always")
 def cut_line(iv, cnt, lay, fam, i, lo, hi, cap):
-    """Subtract [lo, hi] from line ``i`` of family ``fam`` of layer ``lay``; False on
-    capacity overflow."""
+    """Subtract [lo, hi] from line ``i`` of family ``fam`` of layer ``lay`` (the slopes at the
+    new end points not known: a curved cut, the pre-cut's disc); False on capacity
+    overflow."""
     n = cnt[lay, fam, i]
     if n == 0:
         return True
-    nn = _subtract(iv[lay, fam], i, n, lo, hi, cap)
+    nn = _subtract(iv[lay, fam], i, n, lo, hi, cap, math.nan, math.nan)
     if nn < 0:
         return False
     cnt[lay, fam, i] = nn
@@ -224,8 +250,68 @@ def _clip_piece(eu, du, w0, dw, wa, wb, a0, a1, b0, b1, t0, t1):
     return t0, t1
 
 
+@njit(cache=True, inline="always")
+def _kink(a, ga, c, gc, s):
+    """Where the side from ``u = a`` on one line (slope ``ga = du/dv`` there) to ``u = c`` on
+    the next (slope ``gc``) turns: ``w`` in (0, 1) (strip units) at which the straight edges
+    through the two end points meet, or -1 for a straight side (a slope not known, parallel
+    edges - one edge through both points -, a meeting point outside the strip or farther
+    than s from the chord)."""
+    if ga == gc:  # one edge through both (the common case along a cut), or both unknown
+        return -1.0
+    if not (math.isfinite(ga) and math.isfinite(gc)):
+        return -1.0
+    dg = ga - gc
+    if abs(dg) <= 1e-9 * (abs(ga) + abs(gc)) + 1e-15:
+        return -1.0
+    w = (c - a - gc * s) / (dg * s)
+    if not (1e-9 < w < 1.0 - 1e-9):
+        return -1.0
+    if abs(w * (ga * s - (c - a))) > s:  # the corner's distance from the chord
+        return -1.0
+    return w
+
+
+@njit(cache=True, inline="always")
+def _side_u(a, ga, c, gc, wk, w, s):
+    """``u`` at ``w`` of the side from ``a`` to ``c`` (turning at ``wk``, -1: straight)."""
+    if wk < 0.0:
+        return a + (c - a) * w
+    if w <= wk:
+        return a + ga * s * w
+    return c + gc * s * (w - 1.0)
+
+
+@njit(cache=True, **NO_REFCOUNT)  # not inlined: rare (a turn between two lines)
+def _clip_kinked(eu, du, w0, dw, a, ga, c, gc, b, gb, d, gd, wl, wr, s, ts_lo, ts_hi, cur,
+                 tol):
+    """:func:`_clip_piece` of a piece whose left side turns at ``wl`` and/or right side at
+    ``wr`` (:func:`_kink`), as up to three trapezoids split at the turns, taken in the order
+    the ray crosses them so that their ray intervals chain: the largest ``tout`` reached from
+    ``cur`` (``cur`` itself if no part holds it)."""
+    w1 = wl if wl >= 0.0 else wr
+    w2 = wr if (wl >= 0.0 and wr >= 0.0) else 1.0
+    if w2 < w1:
+        w1, w2 = w2, w1
+    reach = cur
+    for part in range(3):
+        k = part if dw >= 0.0 else 2 - part  # the ray's order
+        wa = 0.0 if k == 0 else (w1 if k == 1 else w2)
+        wb = w1 if k == 0 else (w2 if k == 1 else 1.0)
+        if wb <= wa:
+            continue
+        x0, x1 = _clip_piece(eu, du, w0, dw, wa, wb,
+                             _side_u(a, ga, c, gc, wl, wa, s),
+                             _side_u(a, ga, c, gc, wl, wb, s),
+                             _side_u(b, gb, d, gd, wr, wa, s),
+                             _side_u(b, gb, d, gd, wr, wb, s), ts_lo, ts_hi)
+        if x0 <= x1 and x0 <= reach + tol and x1 > reach:
+            reach = x1
+    return reach
+
+
 @njit(cache=True, **NO_REFCOUNT)
-def _strip_pass(rows, ia, na, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur, tol):
+def _strip_pass(rows, ia, na, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur, tol, s):
     """One pass over the pieces of the strip between lines ``rows[ia]`` and ``rows[ia + 1]``
     (``na``, ``nb`` intervals; module docstring): the largest ray parameter
     ``tout`` of a piece whose interval ``[tin, tout]`` holds ``cur`` (within ``tol``).
@@ -235,20 +321,36 @@ def _strip_pass(rows, ia, na, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur,
     best_cap = False
     has_cap = False
     for p in range(na):
-        a = rows[ia, 2 * p]
-        b = rows[ia, 2 * p + 1]
+        a = rows[ia, 4 * p]
+        b = rows[ia, 4 * p + 1]
         matched = False
         for q in range(nb):
-            c = rows[ia + 1, 2 * q]
-            d = rows[ia + 1, 2 * q + 1]
+            c = rows[ia + 1, 4 * q]
+            d = rows[ia + 1, 4 * q + 1]
             if c <= b and a <= d:
                 matched = True
-                if min(a, c) > umax or max(b, d) < umin:
+                # a turning side stays within s of its chord (_kink)
+                if min(a, c) - s > umax or max(b, d) + s < umin:
                     continue
-                x0, x1 = _clip_piece(eu, du, w0, dw, 0.0, 1.0, a, c, b, d, ts_lo, ts_hi)
-                if x0 <= x1 and x0 <= cur + tol and x1 > best:
-                    best = x1
-                    best_cap = False
+                ga = rows[ia, 4 * p + 2]
+                gb = rows[ia, 4 * p + 3]
+                gc = rows[ia + 1, 4 * q + 2]
+                gd = rows[ia + 1, 4 * q + 3]
+                wl = _kink(a, ga, c, gc, s)
+                wr = _kink(b, gb, d, gd, s)
+                if wl < 0.0 and wr < 0.0:
+                    if min(a, c) > umax or max(b, d) < umin:  # a trapezoid off the ray
+                        continue
+                    x0, x1 = _clip_piece(eu, du, w0, dw, 0.0, 1.0, a, c, b, d, ts_lo, ts_hi)
+                    if x0 <= x1 and x0 <= cur + tol and x1 > best:
+                        best = x1
+                        best_cap = False
+                else:
+                    x1 = _clip_kinked(eu, du, w0, dw, a, ga, c, gc, b, gb, d, gd, wl, wr,
+                                      s, ts_lo, ts_hi, cur, tol)
+                    if x1 > best:
+                        best = x1
+                        best_cap = False
         if not matched and not (a > umax or b < umin):
             has_cap = True
             mid = 0.5 * (a + b)
@@ -257,11 +359,11 @@ def _strip_pass(rows, ia, na, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi, cur,
                 best = x1
                 best_cap = True
     for q in range(nb):
-        c = rows[ia + 1, 2 * q]
-        d = rows[ia + 1, 2 * q + 1]
+        c = rows[ia + 1, 4 * q]
+        d = rows[ia + 1, 4 * q + 1]
         matched = False
         for p in range(na):
-            if c <= rows[ia, 2 * p + 1] and rows[ia, 2 * p] <= d:
+            if c <= rows[ia, 4 * p + 1] and rows[ia, 4 * p] <= d:
                 matched = True
                 break
         if not matched and not (c > umax or d < umin):
@@ -303,7 +405,7 @@ def _strip_reach(iv, cnt, lay, fam, i, nl, eu, du, ev, dv, v0, s, ph, t_lo, t_hi
     has_cap = False
     while True:
         best, bcap, hc = _strip_pass(rows, i, na, nb, eu, du, w0, dw, umin, umax, ts_lo, ts_hi,
-                                     cur, tol)
+                                     cur, tol, s)
         has_cap = has_cap or hc
         if best <= cur:
             break
@@ -458,38 +560,17 @@ def disc_has_material(iv, cnt, gp, lay, cx, cy, rad):
 # ------------------------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
-def _chain_u(pu, pv, m, start, stop, step, i0, i1, v0, s, ph, out):
-    """``u`` at the lines ``i0 .. i1`` (into ``out[i - i0]``) of the polygon chain from
-    vertex ``start`` to ``stop`` (index step +1 or -1 mod m, ``v`` not decreasing): on
-    line ``v``, the edge ``p -> n`` with ``v(p) < v <= v(n)`` (the first edge from ``v(p)``
-    on); lines above the chain get ``u(stop)``."""
-    i = i0
-    p = start
-    while p != stop and i <= i1:
-        n = (p + step) % m
-        dv = pv[n] - pv[p]
-        g = (pu[n] - pu[p]) / dv if dv > 0.0 else 0.0
-        while i <= i1:
-            v = v0 + (i + ph) * s
-            if v > pv[n]:
-                break
-            out[i - i0] = pu[p] + g * (v - pv[p])
-            i += 1
-        p = n
-    while i <= i1:
-        out[i - i0] = pu[stop]
-        i += 1
-
-
-@njit(cache=True)
+@njit(cache=True, **NO_REFCOUNT)
 def _remove_convex_family(ivf, cntf, nl, v0, s, ph, cap, pu, pv, m):
     """Subtract the convex polygon (its ``m`` vertices ``pu, pv`` in family coordinates, in
     order) from every line of one family it crosses; ``ivf, cntf`` are the family's lines
     (``iv[lay, fam], cnt[lay, fam]``). Returns False on capacity overflow.
 
-    A scan line: ``u`` on both chains from the lowest vertex to the highest at every line
-    (:func:`_chain_u`), then ``[lo, hi]`` cut from each line whose material reaches into it.
+    A scan line from the lowest vertex to the highest, following both chains: on line ``v``
+    each chain's edge ``p -> n`` with ``v(p) < v <= v(n)`` (the first such edge; past the
+    chain's top: its top vertex and the last edge's slope) gives ``u`` and the slope
+    ``du/dv`` that the new end point keeps; ``[lo, hi]`` is cut from each line whose material
+    reaches into it.
     """
     ib = 0
     it = 0
@@ -506,20 +587,53 @@ def _remove_convex_family(ivf, cntf, nl, v0, s, ph, cap, pu, pv, m):
         i1 = nl - 1
     if i1 < i0:
         return True
-    ua = np.empty(i1 - i0 + 1)
-    ub = np.empty(i1 - i0 + 1)
-    _chain_u(pu, pv, m, ib, it, 1, i0, i1, v0, s, ph, ua)       # forward chain
-    _chain_u(pu, pv, m, ib, it, m - 1, i0, i1, v0, s, ph, ub)   # backward chain
+    # forward (index +1) and backward (index -1) chain: current edge p -> n, its slope
+    pf = ib
+    nf = (ib + 1) % m
+    gf = math.nan
+    kf = True  # the slope of edge pf -> nf is to be computed
+    pb = ib
+    nb = (ib + m - 1) % m
+    gb = math.nan
+    kb = True
     for i in range(i0, i1 + 1):
-        lo = min(ua[i - i0], ub[i - i0])
-        hi = max(ua[i - i0], ub[i - i0])
+        v = v0 + (i + ph) * s
+        while pf != it and v > pv[nf]:
+            pf = nf
+            nf = (nf + 1) % m
+            kf = True
+        if pf == it:
+            ua = pu[it]
+        else:
+            dvf = pv[nf] - pv[pf]
+            if kf:
+                gf = (pu[nf] - pu[pf]) / dvf if dvf > 0.0 else math.nan
+                kf = False
+            ua = pu[pf] + (gf * (v - pv[pf]) if dvf > 0.0 else 0.0)
+        while pb != it and v > pv[nb]:
+            pb = nb
+            nb = (nb + m - 1) % m
+            kb = True
+        if pb == it:
+            ub = pu[it]
+        else:
+            dvb = pv[nb] - pv[pb]
+            if kb:
+                gb = (pu[nb] - pu[pb]) / dvb if dvb > 0.0 else math.nan
+                kb = False
+            ub = pu[pb] + (gb * (v - pv[pb]) if dvb > 0.0 else 0.0)
         n = cntf[i]
-        if hi <= lo or n == 0:
+        if n == 0:
+            continue
+        sw = ua > ub
+        lo = ub if sw else ua
+        hi = ua if sw else ub
+        if hi <= lo:
             continue
         q = _first_cut(ivf, i, n, lo, hi)
         if q < 0:
             continue
-        nn = _cut_from(ivf, i, n, q, lo, hi, cap)
+        nn = _cut_from(ivf, i, n, q, lo, hi, cap, gb if sw else gf, gf if sw else gb)
         if nn < 0:
             return False
         cntf[i] = nn
@@ -847,8 +961,10 @@ def line_intervals(seg, gp, fam, nl, cap, iv_out, cnt_out):
                 if c >= cap:
                     ok = False
                     break
-                iv_out[fam, i, 2 * c] = row[q]
-                iv_out[fam, i, 2 * c + 1] = row[q + 1]
+                iv_out[fam, i, 4 * c] = row[q]
+                iv_out[fam, i, 4 * c + 1] = row[q + 1]
+                iv_out[fam, i, 4 * c + 2] = math.nan  # the part's edges: slope not kept
+                iv_out[fam, i, 4 * c + 3] = math.nan
                 c += 1
         cnt_out[fam, i] = c
     return ok
@@ -890,7 +1006,7 @@ def side_points(iv, cnt, gp, lay, ua, va, ub, vb):
         best = 0.0
         dbest = np.inf
         for p in range(2 * n):
-            e = line[p]
+            e = line[4 * (p >> 1) + (p & 1)]
             if va < e < vb and abs(e - v_lin) < dbest:
                 dbest = abs(e - v_lin)
                 best = e

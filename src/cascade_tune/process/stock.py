@@ -29,9 +29,8 @@ from .workpiece import StockLayer, Workpiece
 __all__ = ["DexelStock", "stock_bands", "DEFAULT_RESOLUTION"]
 
 #: Default dexel spacing, m (docs/model.md §5.2: the chips agree with the shapely engine's to
-#: rounding at most steps and within s at 99.5 % of them; the slot job's small table
-#: acceleration harmonics within 0.9 % at 10 um, 2.7 % at 20, 0.3 % at 5; a removal costs
-#: ~1/s: 10 um takes ~1.5x the time of 20 um on the slot job).
+#: rounding at most steps and within s at 99.5 % of them; the table acceleration at k f_t
+#: within 0.003 % on the paper job, to rounding on the slot job; a removal costs ~1/s).
 DEFAULT_RESOLUTION = 10e-6
 
 #: Phase of the lines within the spacing (an irrational fraction keeps the lines off the
@@ -74,7 +73,7 @@ def stock_bands(workpiece: Workpiece, program=None) -> list[tuple[float, float]]
 
 @functools.lru_cache(maxsize=4)
 def _initial_lines(seg_bytes: bytes, x0: float, y0: float, s: float, n0: int, n1: int):
-    """The intervals ``(iv (2, nl, 2 cap), cnt (2, nl))`` of the lines of both families in
+    """The intervals ``(iv (2, nl, 4 cap), cnt (2, nl))`` of the lines of both families in
     the polygon of edges ``seg`` (bytes of an (n, 4) array), at the smallest capacity
     ``cap = 4 * 2^k`` that holds them. Memoised (read-only arrays): every run of a study on
     the same part builds the same lines (~6 ms for the paper's part at 10 um)."""
@@ -84,7 +83,7 @@ def _initial_lines(seg_bytes: bytes, x0: float, y0: float, s: float, n0: int, n1
     cap = 4
     while True:
         gp[:] = x0, y0, s, n0, n1, _PHASE, cap, 0.0
-        iv1 = np.zeros((2, nl, 2 * cap))
+        iv1 = np.zeros((2, nl, 4 * cap))
         cnt1 = np.zeros((2, nl), dtype=np.int64)
         if (_stock.line_intervals(seg, gp, 0, n0, cap, iv1, cnt1)
                 and _stock.line_intervals(seg, gp, 1, n1, cap, iv1, cnt1)):
@@ -130,14 +129,15 @@ class DexelStock:
         self.gp = np.zeros(_stock.GP_SIZE)
         seg = np.ascontiguousarray(_edges_of(poly), dtype=np.float64)
         iv1, cnt1 = _initial_lines(seg.tobytes(), x0, y0, s, n0, n1)
-        cap = iv1.shape[2] // 2
+        cap = iv1.shape[2] // 4
         self.gp[:] = x0, y0, s, n0, n1, _PHASE, cap, 0.0
         # room for the cuts: every slot through a line adds an interval
         cap_run = max(16, 2 * int(cnt1.max()) + 8)
         self.gp[6] = cap_run
         nlay = len(self.bands)
-        self.iv = np.zeros((nlay, 2, nl, 2 * cap_run))
-        self.iv[:, :, :, :2 * cap] = iv1[None]
+        # per line and interval: its end points and their boundary slopes (_stock)
+        self.iv = np.zeros((nlay, 2, nl, 4 * cap_run))
+        self.iv[:, :, :, :4 * cap] = iv1[None]
         self.cnt = np.ascontiguousarray(np.broadcast_to(cnt1, (nlay, 2, nl))).copy()
         self.zb = np.array([b[0] for b in self.bands])
         self.zt = np.array([b[1] for b in self.bands])
@@ -165,9 +165,9 @@ class DexelStock:
     def area(self, layer: int = 0) -> float:
         """Material area of a layer, m^2: the horizontal lines' interval lengths times s."""
         iv, cnt = self.iv[layer, 0], self.cnt[layer, 0]
-        k = np.arange(iv.shape[1] // 2)
+        k = np.arange(iv.shape[1] // 4)  # interval m: a, b, and their slopes at 4 m ..
         mask = k[None, :] < cnt[:, None]
-        return float(((iv[:, 1::2] - iv[:, 0::2]) * mask).sum() * self.resolution)
+        return float(((iv[:, 1::4] - iv[:, 0::4]) * mask).sum() * self.resolution)
 
     def polygon(self, layer: int = 0):
         """The material of a layer as a shapely geometry (m).
@@ -250,7 +250,8 @@ class DexelStock:
         prev = np.empty((0, 2))
         i_lo, i_hi = int(rows.min()), int(rows.max())
         for i in range(i_lo, i_hi + 2):
-            cur = (iv[i, 0:2 * cnt[i]].reshape(-1, 2) if i <= i_hi else np.empty((0, 2)))
+            cur = (iv[i, 0:4 * cnt[i]].reshape(-1, 4)[:, :2] if i <= i_hi
+                   else np.empty((0, 2)))
             m = ((prev[:, None, 0] <= cur[None, :, 1]) & (cur[None, :, 0] <= prev[:, None, 1])
                  if prev.size and cur.size else np.zeros((len(prev), len(cur)), bool))
             na, nb = m.sum(axis=1), m.sum(axis=0)
