@@ -245,7 +245,7 @@ def test_a_corner_between_two_lines_is_kept(angle_deg, frac):
     st = DexelStock(wp, [(-np.inf, np.inf)])
     iv, cnt, gp = st.iv, st.cnt, st.gp
     s = gp[2]
-    i = 500
+    i = int(gp[3]) // 2  # a line across the middle of the part
     y_v = gp[1] + (i + gp[5] + frac) * s  # the apex, between lines i and i + 1
     x_v = 0.005
     t = math.tan(math.radians(angle_deg))  # |du/dv| of the edges

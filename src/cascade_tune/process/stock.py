@@ -30,8 +30,9 @@ __all__ = ["DexelStock", "stock_bands", "DEFAULT_RESOLUTION"]
 
 #: Default dexel spacing, m (docs/model.md §5.2: the chips agree with the shapely engine's to
 #: rounding at most steps and within s at 99.5 % of them; the table acceleration at k f_t
-#: within 0.003 % on the paper job, to rounding on the slot job; a removal costs ~1/s).
-DEFAULT_RESOLUTION = 10e-6
+#: within 0.010 % on the paper job and to rounding on the slot job, the mean force within
+#: 0.2 % on random programs; a removal costs ~1/s: 10 um takes 1.2-1.25x the time per step).
+DEFAULT_RESOLUTION = 20e-6
 
 #: Phase of the lines within the spacing (an irrational fraction keeps the lines off the
 #: round-number coordinates of programs and parts).
