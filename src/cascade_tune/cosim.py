@@ -227,8 +227,9 @@ def _compile_for(experiment: Experiment, locked) -> None:
 
 def _first_calls(args, sweep_args) -> tuple[list, list]:
     """The compiled calls of a co-simulation, as ``(dispatcher, argument values)`` in two
-    lists of similar compile time (~13-15 s each): the process step and both drives, and the
-    checks, the block end and the pre-cut. The callees' arguments are the expressions of
+    lists of similar compile time: the compiled engine's step and both drives (~17 s of one
+    core), and the checks, the block end, the pre-cut and the shapely engine's step (~12 s;
+    then the loop itself, ~7 s). The callees' arguments are the expressions of
     their calls in :func:`_cosim_loop` on step 0 (only their numba types matter; a call here
     that no longer matches the loop's only costs time, and a test compares them)."""
     a = dict(zip(_LOOP_PARAMS, args, strict=True))
@@ -238,10 +239,7 @@ def _first_calls(args, sweep_args) -> tuple[list, list]:
     here = [(stock_step, (k, tx, ty, zk, a["psi"][k], a["spin"][k], a["iv"], a["cnt"],
                           a["gp"], a["zb"], a["zt"], a["ap_fixed"], a["phi0"],
                           a["r_tooth"], a["coef"], a["H"][k], a["FT"][k], a["first"],
-                          a["last"], a["depth"], np.cos(a["phi0"]), np.sin(a["phi0"]))),
-            (process_step, (tx, ty, a["psi"][k], a["spin"][k], a["seg"], a["bin_ptr"],
-                            a["bin_seg"], a["core"], a["wpar"], a["phi0"], a["r_tooth"],
-                            a["coef"], a["a_p"], a["H"][k], a["FT"][k], a["touched"]))]
+                          a["last"], a["depth"], np.cos(a["phi0"]), np.sin(a["phi0"])))]
     for ax in "XY":
         here.append((axis_step, (k, a["x" + ax], a["cs" + ax], a[ax.lower() + "r"][k],
                                  a["v" + ax.lower() + "r"][k], 0.0,
@@ -255,7 +253,10 @@ def _first_calls(args, sweep_args) -> tuple[list, list]:
              (end_block, (a["iv"], a["cnt"], a["gp"], a["tcp"][:, 0], a["tcp"][:, 1],
                           a["psi"], k, k + 1, a["phi0"], a["r_tooth"], a["first"],
                           a["last"], a["carry"], a["depth"], a["split"])),
-             (sweep_disc, sweep_args)]
+             (sweep_disc, sweep_args),
+             (process_step, (tx, ty, a["psi"][k], a["spin"][k], a["seg"], a["bin_ptr"],
+                             a["bin_seg"], a["core"], a["wpar"], a["phi0"], a["r_tooth"],
+                             a["coef"], a["a_p"], a["H"][k], a["FT"][k], a["touched"]))]
     return here, there
 
 
