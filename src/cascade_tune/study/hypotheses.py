@@ -133,19 +133,93 @@ PLAUSIBLE_MIN_DAMPING = 0.3
 _TUNED: dict = {}
 
 
+def _tuned_key(exp: Experiment, damping: float) -> tuple:
+    return (exp.source, tuple(exp.axes[a].gains for a in ("x", "y")), float(damping))
+
+
 def tuned_gains(exp: Experiment, damping: float) -> dict:
     """Gains of both axes with the compliance peak at 19.4 Hz and the resonant pole pair at
     ``damping``, K_v kept (:func:`cascade_tune.tune`; no margin demanded: the hypothesis is
-    judged, its margins reported by :func:`tuned_margins`). Cached per experiment and damping."""
+    judged, its margins reported by :func:`tuned_margins`). Cached per experiment and damping
+    (also filled ahead by :func:`prefetch_tuned_gains`)."""
     from ..tuning import tune
 
-    key = (exp.source, tuple(exp.axes[a].gains for a in ("x", "y")), float(damping))
+    key = _tuned_key(exp, damping)
     if key not in _TUNED:
         kv = exp.axes["x"].gains.kv
         _TUNED[key] = tune(exp.axes, kv=kv, resonance_hz=paper.MOTOR_RESONANCE_HZ,
                            damping=float(damping), min_phase_margin_deg=0.0,
                            min_gain_margin=0.0)
     return _TUNED[key]
+
+
+def study_dampings(hypotheses=None, *, quick: bool = False) -> list[float]:
+    """The damping targets the study may tune for: each damping hypothesis at its plausible
+    value, then (not ``quick``: the search) at the multiples of :data:`ESCALATION` in the
+    order the search tries them."""
+    out = []
+    for h in (hypotheses if hypotheses is not None else default_hypotheses()):
+        if h.damping is None:
+            continue
+        out.append(h.damping)
+        if h.scale is not None and not quick:
+            out += [h.scale(m).damping for m in ESCALATION]
+    return out
+
+
+def prefetch_tuned_gains(exp: Experiment, dampings):
+    """Tune for ``dampings`` (in order) in a forked process at the lowest CPU priority, so
+    that it runs only on a core nothing else wants (a fresh install's kernel compile leaves
+    one idle for several seconds); returns a function that moves the gains finished so far
+    into :func:`tuned_gains`' cache and stops the process (None: no safe fork here). The
+    gains are the same numbers :func:`tuned_gains` computes: the same code on the same
+    inputs, only earlier."""
+    import multiprocessing as mp
+
+    from ..sweeps import default_start_method
+
+    todo = [d for d in dampings if _tuned_key(exp, d) not in _TUNED]
+    if not todo or default_start_method() != "fork":
+        return None
+    ctx = mp.get_context("fork")
+    queue = ctx.SimpleQueue()
+    stop = ctx.Event()
+    proc = ctx.Process(target=_prefetch, args=(exp, todo, queue, stop), daemon=True)
+    proc.start()
+
+    def collect(wait: bool = False) -> int:
+        """Take the gains sent so far (``wait``: all of them, when the process has done its
+        list); the process stops after the tune it is in (it is not killed: a message cut
+        in half would leave the queue unreadable). Returns how many were taken."""
+        if wait:
+            proc.join()
+        stop.set()
+        n = 0
+        while not queue.empty():
+            key, gains = queue.get()
+            _TUNED.setdefault(key, gains)
+            n += 1
+        return n
+
+    return collect
+
+
+def _prefetch(exp: Experiment, dampings, queue, stop) -> None:
+    from ..sweeps import _quiet_sigint
+    from ..tuning import TuningError
+
+    _quiet_sigint()
+    os.nice(19)
+    for d in dampings:
+        if stop.is_set():
+            return
+        try:
+            g = tuned_gains(exp, d)
+        except (TuningError, ParameterError):  # the study reports it when it gets there
+            continue
+        if stop.is_set():
+            return
+        queue.put((_tuned_key(exp, d), g))
 
 
 def tuned_margins(exp: Experiment, damping: float) -> dict:

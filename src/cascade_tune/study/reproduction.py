@@ -298,6 +298,10 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
     say("[2/8] tuned cascade: closed-loop resonance (linear model)")
     lin = _resonance_rows(exp, rep, quick)
     f_res = {ax: lin[ax]["f_hz"] for ax in exp.axes}
+    # the study's tunes [8/8], ahead at the lowest priority: on a core the compile leaves idle
+    from .hypotheses import prefetch_tuned_gains, study_dampings
+
+    collect_tunes = prefetch_tuned_gains(exp, study_dampings(quick=quick))
 
     first = next(iter(exp.sections))
     say("[3/8] co-simulation of " + (f"1.5 s of section {first} (quick)" if quick
@@ -367,6 +371,8 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
     if "dt/2" in by_name:
         shared[run_key(var_exp.with_dt(var_exp.dt / 2), var_exp.axes["x"].gains.kv)] = \
             by_name["dt/2"]
+    if collect_tunes is not None:
+        rep.details["study_tunes_ahead"] = collect_tunes()
     _hypothesis_study(rep, exp, quick, outdir if figures else None, say, workers, noise, shared)
     rep.timing["hypothesis study"] = time.perf_counter() - t0
 
