@@ -179,10 +179,14 @@ def test_the_study_queue_runs_later_steps_first_and_every_task():
     assert started == ["busy", "third step", "second", "bad", "first step"]
 
 
-def test_tunes_made_ahead_are_the_ones_the_study_makes():
+def test_tunes_made_ahead_are_the_ones_the_study_makes(monkeypatch):
     """prefetch_tuned_gains tunes in a forked low-priority process: the gains it hands to the
     cache are the numbers tuned_gains computes itself; the damping targets are the plausible
-    one, then the search's multiples in order."""
+    one, then the search's multiples in order. (The test workers run threads, where the
+    package forks only when told: the child here only tunes.)"""
+    import cascade_tune.sweeps as sweeps
+
+    monkeypatch.setattr(sweeps, "default_start_method", lambda: "fork")
     exp = cst.load_experiment("paper_2022")
     assert H.study_dampings(quick=True) == [H.PLAUSIBLE_MIN_DAMPING]
     d = H.study_dampings()
@@ -191,8 +195,7 @@ def test_tunes_made_ahead_are_the_ones_the_study_makes():
     key = H._tuned_key(exp, 0.3)
     H._TUNED.pop(key, None)
     collect = H.prefetch_tuned_gains(exp, [0.3])
-    if collect is None:
-        pytest.skip("no fork on this platform")
+    assert collect is not None
     assert collect(wait=True) == 1
     ahead = H._TUNED.pop(key)
     assert H.tuned_gains(exp, 0.3) == ahead  # computed here again: the same gains
