@@ -268,6 +268,35 @@ def test_a_corner_between_two_lines_is_kept(angle_deg, frac):
     assert chord - 1e-3 == pytest.approx(corner, rel=1e-6)
 
 
+@pytest.mark.parametrize("slope", [-0.004, -0.0007, 0.0007, 0.004])
+def test_oblique_rays_near_a_corner_between_lines(slope):
+    """Rays slightly oblique to the lines (crossing strips up and down) towards a wedge's
+    apex between two lines: the depth equals the exact distance to the wedge (shapely), also
+    where the ray crosses the strip that holds the corner."""
+    wp = Workpiece.rectangle(0.01, 0.01, center=(0.005, 0.005), a_p=1e-3)
+    st = DexelStock(wp, [(-np.inf, np.inf)])
+    iv, cnt, gp = st.iv, st.cnt, st.gp
+    s = gp[2]
+    i = int(gp[3]) // 2
+    y_v = gp[1] + (i + gp[5] + 0.4) * s
+    x_v = 0.005
+    t = 0.3  # |du/dv| of the edges
+    h = 2e-3
+    wedge = np.array([[x_v - h * t, y_v - h], [x_v, y_v], [x_v - h * t, y_v + h],
+                      [x_v - h * t - 3e-3, y_v + h], [x_v - h * t - 3e-3, y_v - h]])
+    assert _stock.remove_convex(iv, cnt, gp, 0, wedge[:, 0].copy(), wedge[:, 1].copy())
+    for off in np.linspace(-1.5 * s, 1.5 * s, 13):  # rays ending around the apex
+        d = np.array([-1.0, slope]) / math.hypot(1.0, slope)
+        e = np.array([x_v + 1e-3, y_v + off]) - 1e-3 * slope * np.array([0.0, 1.0])
+        r = 5e-3
+        ray = shapely.LineString([tuple(e), tuple(e + r * d)])
+        hit = ray.intersection(Polygon(wedge).boundary)
+        pts = np.array([p.coords[0] for p in getattr(hit, "geoms", [hit])])
+        want = float(np.min(np.hypot(*(pts - e).T)))
+        got = _stock._ray_chip(iv, cnt, gp, 0, e[0], e[1], d[0], d[1], r)
+        assert got == pytest.approx(want, abs=1e-11), off
+
+
 def test_two_pass_job_second_pass_cuts_with_the_force_of_the_first():
     setup = load_process_setup("two_pass")
     res = setup.simulate()
