@@ -560,6 +560,26 @@ def disc_has_material(iv, cnt, gp, lay, cx, cy, rad):
 # ------------------------------------------------------------------------------------
 
 
+@njit(cache=True, inline="always")
+def _chain_at(pu, pv, m, step, it, p, n, g, first, v):
+    """One chain of a convex polygon (vertex index step +1 or ``m - 1``, up to the top vertex
+    ``it``) on line ``v``: its edge ``p -> n`` moved on to the first with ``v(p) < v <= v(n)``
+    (``first``: the edge is the chain's first), the edge's slope ``g = du/dv`` (computed when
+    the edge changes; NaN for an edge along the lines) and ``u`` there; past the top: ``u`` of
+    the top vertex and the last slope. Returns ``(p, n, g, u)``."""
+    moved = first
+    while p != it and v > pv[n]:
+        p = n
+        n = (n + step) % m
+        moved = True
+    if p == it:
+        return p, n, g, pu[it]
+    dv = pv[n] - pv[p]
+    if moved:
+        g = (pu[n] - pu[p]) / dv if dv > 0.0 else math.nan
+    return p, n, g, pu[p] + (g * (v - pv[p]) if dv > 0.0 else 0.0)
+
+
 @njit(cache=True, **NO_REFCOUNT)
 def _remove_convex_family(ivf, cntf, nl, v0, s, ph, cap, pu, pv, m):
     """Subtract the convex polygon (its ``m`` vertices ``pu, pv`` in family coordinates, in
@@ -588,40 +608,12 @@ def _remove_convex_family(ivf, cntf, nl, v0, s, ph, cap, pu, pv, m):
     if i1 < i0:
         return True
     # forward (index +1) and backward (index -1) chain: current edge p -> n, its slope
-    pf = ib
-    nf = (ib + 1) % m
-    gf = math.nan
-    kf = True  # the slope of edge pf -> nf is to be computed
-    pb = ib
-    nb = (ib + m - 1) % m
-    gb = math.nan
-    kb = True
+    pf, nf, gf = ib, (ib + 1) % m, math.nan
+    pb, nb, gb = ib, (ib + m - 1) % m, math.nan
     for i in range(i0, i1 + 1):
         v = v0 + (i + ph) * s
-        while pf != it and v > pv[nf]:
-            pf = nf
-            nf = (nf + 1) % m
-            kf = True
-        if pf == it:
-            ua = pu[it]
-        else:
-            dvf = pv[nf] - pv[pf]
-            if kf:
-                gf = (pu[nf] - pu[pf]) / dvf if dvf > 0.0 else math.nan
-                kf = False
-            ua = pu[pf] + (gf * (v - pv[pf]) if dvf > 0.0 else 0.0)
-        while pb != it and v > pv[nb]:
-            pb = nb
-            nb = (nb + m - 1) % m
-            kb = True
-        if pb == it:
-            ub = pu[it]
-        else:
-            dvb = pv[nb] - pv[pb]
-            if kb:
-                gb = (pu[nb] - pu[pb]) / dvb if dvb > 0.0 else math.nan
-                kb = False
-            ub = pu[pb] + (gb * (v - pv[pb]) if dvb > 0.0 else 0.0)
+        pf, nf, gf, ua = _chain_at(pu, pv, m, 1, it, pf, nf, gf, i == i0, v)
+        pb, nb, gb, ub = _chain_at(pu, pv, m, m - 1, it, pb, nb, gb, i == i0, v)
         n = cntf[i]
         if n == 0:
             continue
