@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 
 from .filters import coefficient_response, coefficients, section_arrays
-from .filters import frequency_response as filter_response
 from .filters import state_space as filter_state_space
 from .freqresp import default_omega, lft_delays, ss_frequency_response
 from .linear import _connect, linear_model, setpoint_filter_ss
@@ -133,9 +132,8 @@ class CascadeEvaluator:
         s = 1j * w
         DM = np.exp(-s * self.delays.torque)
         Dw = np.exp(-s * self.delays.speed_ref)
-        F = (coefficient_response(self._filter_coef, w) if filt is None
-             else filter_response(*self._filt(filt), w))
-        a = DM * (kp + (kp / ti) / s) * F  # D_M F C_w
+        coef = self._filter_coef if filt is None else coefficients(*self._filt(filt))
+        a = DM * (kp + (kp / ti) / s) * coefficient_response(coef, w)  # D_M F C_w
         Lw = a * H[:, 0, 0]
         out = {}
         if "speed_open" in which:
