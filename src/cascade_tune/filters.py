@@ -31,7 +31,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.signal
 
 from ._jit import njit
 from .params import CurrentSetpointFilters, FilterSection
@@ -125,6 +124,8 @@ def state_space(f_num, zeta_num, f_den, zeta_den):
 def discrete_coefficients(filters: CurrentSetpointFilters, T: float) -> np.ndarray:
     """Tustin coefficients with pre-warping (module docstring), ``(n_sections, 5)`` rows
     ``b0 b1 b2 a1 a2`` of ``(b0 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2)``."""
+    import scipy.signal  # here: the module's import (~1 s) is not paid by every command
+
     rows = []
     for sec in filters.sections:
         b2, b1, b0, a1, a0 = (float(c) for c in coefficients(*_one(sec)))
