@@ -159,3 +159,45 @@ def test_compile_ahead_does_nothing_when_compiled(monkeypatch):
 
     monkeypatch.setattr(cosim, "is_cached", lambda d: True)
     assert cosim.compile_ahead(cst.load_experiment("paper_2022")) is None
+
+
+def test_an_early_compile_is_taken_once_it_holds_the_lock(monkeypatch):
+    """_early.start forks a child before the command's imports; take() returns it once the
+    child says it holds the compile lock (one byte on a pipe), and compile_ahead then hands
+    it over instead of forking another compile. A child that ends without compiling (cached
+    already, an experiment that does not load) is not taken."""
+    import time
+
+    import cascade_tune as cst
+    from cascade_tune import _early, cosim
+
+    def holds_lock(experiment, w):  # the protocol only: no compile in a test
+        _early._Locked(w).set()
+        time.sleep(0.2)
+
+    monkeypatch.setattr(_early, "_fork_safe", lambda: True)
+    monkeypatch.setattr(_early, "_child", holds_lock)
+    _early.start("paper_2022")
+    assert _early._started is not None
+    _early.start("paper_2022")  # a second call: the same child, none more
+    child = cosim.compile_ahead(cst.load_experiment("paper_2022"))
+    assert isinstance(child, _early._Child) and _early._started is None
+    child.join()
+    child.join()  # reaped: no error
+
+    monkeypatch.setattr(_early, "_child", lambda experiment, w: None)  # ends at once
+    _early.start("paper_2022")
+    assert _early.take() is None and _early._started is None
+    assert _early.take() is None  # nothing started
+
+
+def test_an_early_compile_ends_at_once_when_compiled_or_the_input_is_bad(monkeypatch):
+    """The real child: with the kernels cached it exits without taking the lock, and so it
+    does on an experiment that does not load (the command reports that itself)."""
+    from cascade_tune import _early
+
+    monkeypatch.setattr(_early, "_fork_safe", lambda: True)
+    for cached, spec in ((True, "paper_2022"), (False, "no_such_experiment.toml")):
+        monkeypatch.setattr(_jit, "is_cached", lambda d, c=cached: c)  # seen by the fork
+        _early.start(spec)
+        assert _early.take(timeout=60.0) is None, spec

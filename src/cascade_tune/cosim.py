@@ -41,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _early
 from ._jit import compile_lock, compile_parallel, is_cached, njit, signature
 from .disturbances import force_factor
 from .drive import CP_r, DriveModel, axis_step, drive_model
@@ -198,12 +199,16 @@ def compile_ahead(experiment: Experiment):
     first), while this process goes on; its own first co-simulation then waits for the lock
     and loads the cache. Returns the process (``join()`` it, or leave it: it ends with the
     compile), or None: compiled already, or no safe fork here (then the first co-simulation
-    compiles, as without this call)."""
+    compiles, as without this call). A compile a command began before its imports
+    (:func:`cascade_tune._early.start`) is taken instead of a new one."""
     import multiprocessing as mp
 
     from .sweeps import default_start_method
 
     check_instance("compile_ahead", "experiment", experiment, Experiment, "an Experiment")
+    early = _early.take()
+    if early is not None:
+        return early
     if is_cached(_cosim_loop) or default_start_method() != "fork":
         return None
     locked = mp.get_context("fork").Event()

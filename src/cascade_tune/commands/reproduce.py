@@ -43,6 +43,9 @@ def table_text(rows: list[dict]) -> str:
 
 
 def run(args) -> int:
+    from .._early import start
+
+    start(args.experiment)  # the first compile, while the rest is imported (_early)
     from ..study.reproduction import reproduce
 
     def say(msg):
