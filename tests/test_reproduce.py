@@ -4,6 +4,7 @@ values; calibrated rows are inputs; the run's own frequencies; a sabotaged trend
 from __future__ import annotations
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -158,3 +159,23 @@ def test_report_carries_the_hypothesis_study(sabotaged):
         if r["quantity"].startswith(("resonance line", "Fig. 9: envelope line resonance")):
             assert "Hypothesis study (its table)" in r["reason"]
     assert any("hypothesis study" in n for n in rep.not_run)
+
+
+def _pid_or_fail(parent: int, fail_in_child: bool):
+    if fail_in_child and os.getpid() != parent:
+        raise RuntimeError("fails in the child")
+    return [os.getpid()]
+
+
+def test_figures_drawn_in_a_fork_are_what_the_parent_would_draw(monkeypatch):
+    """_Forked (the figures drawn while the study runs): the value comes from the forked
+    process; without a safe fork, or when the child fails, from this process."""
+    import cascade_tune.sweeps as sweeps
+    from cascade_tune.study.reproduction import _Forked
+
+    me = os.getpid()
+    monkeypatch.setattr(sweeps, "default_start_method", lambda: "fork")
+    assert _Forked(_pid_or_fail, (me, False)).result() != [me]  # drawn by the child
+    assert _Forked(_pid_or_fail, (me, True)).result() == [me]  # child failed: here
+    monkeypatch.setattr(sweeps, "default_start_method", lambda: "spawn")
+    assert _Forked(_pid_or_fail, (me, False)).result() == [me]  # no safe fork: here

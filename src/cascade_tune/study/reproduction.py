@@ -373,12 +373,15 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
             by_name["dt/2"]
     if collect_tunes is not None:
         rep.details["study_tunes_ahead"] = collect_tunes()
-    _hypothesis_study(rep, exp, quick, outdir if figures else None, say, workers, noise, shared)
+    # the figures of [3/8]..[7/8] (~4 s of one core; they need none of the study's rows)
+    # are drawn by a forked process while the study runs
+    args = (outdir, exp, r, base, windows, trends, f_res, f_t, main_ax, quick)
+    figs = _Forked(_figures, args) if figures else None
+    rows = _run_hypotheses(exp, quick, say, workers, noise, shared)
     rep.timing["hypothesis study"] = time.perf_counter() - t0
-
-    if figures:
-        rep.figures += _figures(outdir, exp, r, base, windows, trends, f_res, f_t, main_ax,
-                                quick)
+    _hypothesis_rows(rep, rows, quick, outdir if figures else None)
+    if figs is not None:
+        rep.figures += figs.result()
     rep.timing["total"] = time.perf_counter() - t_all
     with atomic_write(outdir / "report.md") as fh:
         fh.write(rep.markdown())
@@ -387,16 +390,63 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
     return rep
 
 
-def _hypothesis_study(rep: Report, exp, quick, outdir, say, workers, noise=None,
-                      shared=None) -> None:
-    """:func:`cascade_tune.study.hypotheses.run_study`: its table, ``report.json["hypotheses"]``,
-    the figure of the best two next to the clean model, and a citation in the resonance-line
-    rows of the verdict table."""
+class _Forked:
+    """``fn(*args)`` in a forked process, which returns a picklable value, while this process
+    goes on; :meth:`result` returns that value. Where no fork is safe
+    (:func:`cascade_tune.sweeps.default_start_method`), or the process failed (its error is
+    not reported there), :meth:`result` calls ``fn(*args)`` here: the same value either
+    way."""
+
+    def __init__(self, fn, args):
+        import multiprocessing as mp
+
+        from ..sweeps import default_start_method
+
+        self._fn, self._args, self._proc = fn, args, None
+        if default_start_method() != "fork":
+            return
+        ctx = mp.get_context("fork")
+        self._recv, send = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=self._child, args=(send,), daemon=True)
+        self._proc.start()
+        send.close()
+
+    def _child(self, send) -> None:
+        from ..sweeps import _quiet_sigint
+
+        _quiet_sigint()  # Ctrl-C: the parent reports it
+        try:
+            send.send(self._fn(*self._args))
+        except Exception:  # noqa: BLE001 - the parent calls fn itself, which reports it
+            pass
+
+    def result(self):
+        if self._proc is not None:
+            try:
+                value = self._recv.recv()
+            except EOFError:  # the process failed: here instead
+                value = None
+            self._proc.join()
+            if value is not None:
+                return value
+        return self._fn(*self._args)
+
+
+def _run_hypotheses(exp, quick, say, workers, noise=None, shared=None) -> list[dict]:
+    """The rows of :func:`cascade_tune.study.hypotheses.run_study` for the reproduction."""
+    from . import hypotheses
+
+    return hypotheses.run_study(exp, quick=quick, max_workers=workers, noise=noise,
+                                progress=lambda m: say("  " + m.strip()), shared=shared)
+
+
+def _hypothesis_rows(rep: Report, rows: list[dict], quick, outdir) -> None:
+    """The study's ``rows`` in the report: its table, ``report.json["hypotheses"]``, the
+    figure of the best two next to the clean model (``outdir``: None, no figure), and a
+    citation in the resonance-line rows of the verdict table."""
     from .. import plots
     from . import hypotheses
 
-    rows = hypotheses.run_study(exp, quick=quick, max_workers=workers, noise=noise,
-                                progress=lambda m: say("  " + m.strip()), shared=shared)
     rep.hypotheses = hypotheses.public(rows)
     if quick:
         rep.not_run.append("hypothesis study: dt/2 runs and the search for the needed values "
