@@ -39,13 +39,15 @@ def _subprocess(code: str, env: dict) -> str:
 
 
 def test_compile_parallel_compiles_the_helpers_calls_in_another_process(tmp_path):
-    """compile_parallel: ``there`` is compiled in a helper process and saved to the cache, so
-    that this process loads it (a cache hit, not a compile); ``here`` in this process."""
+    """compile_parallel with a fresh-interpreter helper (no fork): every second call is
+    compiled there and saved to the cache, so that this process loads it (a cache hit, not
+    a compile); the others in this process."""
     code = """
 import numba
-from cascade_tune import _jit
+from cascade_tune import _jit, sweeps
 from cascade_tune.disturbances import _mix, uniform
-_jit.compile_parallel([(_mix, (7,))], [(uniform, (1, 2, 3))])
+sweeps.default_start_method = lambda: "spawn"
+_jit.compile_parallel([(_mix, (7,)), (uniform, (1, 2, 3))])
 assert _mix.signatures and not uniform.signatures   # uniform: compiled elsewhere
 sig = _jit.signature((1, 2, 3))
 assert _jit.is_cached(uniform)
@@ -55,10 +57,35 @@ print(dict(uniform.stats.cache_hits).get(sig, 0), dict(uniform.stats.cache_misse
     hits, misses = _subprocess(code, {"NUMBA_CACHE_DIR": str(tmp_path)}).split()
     assert (int(hits), int(misses)) == (1, 0)
     # the same with nothing for the helper: uniform is then compiled on its first call
-    code2 = code.replace("[(uniform, (1, 2, 3))]", "[]").replace(
+    code2 = code.replace(", (uniform, (1, 2, 3))]", "]").replace(
         "assert _jit.is_cached(uniform)", "assert not _jit.is_cached(uniform)")
     hits, misses = _subprocess(code2, {"NUMBA_CACHE_DIR": str(tmp_path / "b")}).split()
     assert (int(hits), int(misses)) == (0, 1)
+
+
+def test_compile_parallel_in_a_fork_compiles_every_call(tmp_path):
+    """compile_parallel with a forked helper: both processes take the next call not taken
+    yet (a shared index); every call is compiled, here (in this process' overloads) or in
+    the helper (then this process' first call is a cache hit, not a compile)."""
+    code = """
+from cascade_tune import _jit
+from cascade_tune.disturbances import _mix, normal, uniform
+calls = [(uniform, (1, 2, 3)), (normal, (1, 2, 3)), (_mix, (7,))]
+_jit.compile_parallel(calls)
+here = elsewhere = 0
+for d, a in calls:
+    sig = _jit.signature(a)
+    if sig in d.overloads:
+        here += 1
+        continue
+    d(*a)
+    assert dict(d.stats.cache_hits).get(sig, 0) == 1, d
+    assert dict(d.stats.cache_misses).get(sig, 0) == 0, d
+    elsewhere += 1
+print(here, elsewhere)
+"""
+    here, elsewhere = map(int, _subprocess(code, {"NUMBA_CACHE_DIR": str(tmp_path)}).split())
+    assert here + elsewhere == 3
 
 
 def _loop_calltypes(args) -> set:
@@ -117,18 +144,19 @@ def test_the_first_compiles_calls_are_the_loops_calls(monkeypatch):
     monkeypatch.setattr(cosim, "_compile_first", lambda a, s: seen.update(args=a, sweep=s))
     exp = cst.load_experiment("paper_2022").with_window(warmup=0.0)
     cst.cosimulate(exp, t_end=exp.t_start + 0.01)
-    here, there = cosim._first_calls(seen["args"], seen["sweep"])
+    calls = cosim._first_calls(seen["args"], seen["sweep"])
     loop = _loop_calltypes(seen["args"])
     names = {n for n, _ in loop}
-    for d, values in here + there:
+    ahead = {(d.py_func.__name__, _jit.signature(values)) for d, values in calls}
+    for d, values in calls:
         if d is cosim.sweep_disc:  # called from Python, before the loop
             continue
         assert d.py_func.__name__ in names, d
         assert (d.py_func.__name__, _jit.signature(values)) in loop, d.py_func.__name__
-    d, values = here[0]
+    d, values = calls[0]
     wrong = (d.py_func.__name__, _jit.signature((values[0], 0, *values[2:])))  # int tx
     assert wrong not in loop
-    assert names <= {d.py_func.__name__ for d, _ in here + there}  # every callee ahead
+    assert loop <= ahead  # every call of the loop ahead (both drives' are one)
 
 
 def test_the_compile_lock_excludes_other_processes_and_nests_in_one(tmp_path, monkeypatch):

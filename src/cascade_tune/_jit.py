@@ -116,7 +116,8 @@ def compile_lock():
 
 
 def _compile_named(items) -> None:
-    """Helper process of :func:`compile_parallel`: compile ``(module, name, signature)``."""
+    """Helper process of :func:`compile_parallel` (a fresh interpreter): compile
+    ``(module, name, signature)``."""
     import signal
 
     signal.signal(signal.SIGINT, lambda *_: os._exit(130))  # Ctrl-C: the parent reports it
@@ -134,45 +135,80 @@ def _helper_main() -> None:  # ``python -c``: the items pickled on stdin
     _compile_named(pickle.load(sys.stdin.buffer))
 
 
-def compile_parallel(here, there) -> None:
-    """Compile the calls ``there`` in a helper process while this process compiles ``here``;
-    both are lists of ``(dispatcher, argument values)`` (only the values' numba types matter:
-    :func:`signature`). Every signature lands in the on-disk cache, where a caller's compile
-    finds it (numba links a cached callee's optimised LLVM module as it links a fresh one:
-    the same code). A helper that cannot start or fails leaves its calls to whoever calls
-    them next (numba compiles what the cache lacks).
+def _compile_taken(calls, taken, quiet: bool) -> None:
+    """Compile the next call of ``calls`` that no process has taken (``taken``: the shared
+    index of the next one) until none is left; ``quiet``: a helper, whose errors are left
+    to the caller's own compile."""
+    if quiet:
+        import signal
+
+        signal.signal(signal.SIGINT, lambda *_: os._exit(130))  # Ctrl-C: the parent reports
+    while True:
+        with taken.get_lock():
+            i = taken.value
+            taken.value += 1
+        if i >= len(calls):
+            return
+        d, a = calls[i]
+        try:
+            d.compile(signature(a))
+        except Exception:  # noqa: BLE001
+            if not quiet:
+                raise
+
+
+def compile_parallel(calls) -> None:
+    """Compile ``calls``, a list of ``(dispatcher, argument values)`` (only the values' numba
+    types matter: :func:`signature`), on this process and a helper process. Every signature
+    lands in the on-disk cache, where a caller's compile finds it (numba links a cached
+    callee's optimised LLVM module as it links a fresh one: the same code). A helper that
+    cannot start or fails leaves its calls to whoever calls them next (numba compiles what
+    the cache lacks).
 
     The helper is a fork of this process where that is safe
-    (:func:`cascade_tune.sweeps.default_start_method`), else a fresh interpreter
-    (``python -c``, which imports the package, ~3 s, and never the caller's ``__main__``)."""
+    (:func:`cascade_tune.sweeps.default_start_method`): then each process takes the next call
+    that neither has taken, so that the two end together whatever each call costs here and
+    now (list the largest first). Else it is a fresh interpreter (``python -c``, which
+    imports the package, ~3 s, and never the caller's ``__main__``), which compiles every
+    second call, this process the others."""
     import pickle
     import subprocess
     import sys
 
     from .sweeps import default_start_method
 
+    if default_start_method() == "fork":
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")
+        taken = ctx.Value("q", 0)
+        proc = None
+        try:
+            proc = ctx.Process(target=_compile_taken, args=(calls, taken, True), daemon=True)
+            proc.start()
+        except (OSError, ValueError, RuntimeError):  # no processes here: all of them here
+            proc = None
+        _compile_taken(calls, taken, False)
+        if proc is not None:
+            proc.join()
+        return
+    here, there = calls[0::2], calls[1::2]
     items = [(d.py_func.__module__, d.py_func.__name__, signature(a)) for d, a in there]
     proc = None
     if items:
         try:
-            if default_start_method() == "fork":
-                import multiprocessing as mp
-
-                proc = mp.get_context("fork").Process(target=_compile_named, args=(items,),
-                                                      daemon=True)
-                proc.start()
-            else:
-                proc = subprocess.Popen(
-                    [sys.executable, "-c", "from cascade_tune._jit import _helper_main; "
-                     "_helper_main()"], stdin=subprocess.PIPE)
-                proc.stdin.write(pickle.dumps(items))
-                proc.stdin.close()
-        except (OSError, ValueError, RuntimeError):  # no processes here: compiled below
+            proc = subprocess.Popen(
+                [sys.executable, "-c", "from cascade_tune._jit import _helper_main; "
+                 "_helper_main()"], stdin=subprocess.PIPE)
+            proc.stdin.write(pickle.dumps(items))
+            proc.stdin.close()
+        except (OSError, ValueError):  # no processes here: compiled below
             proc = None
+            here = calls
     for d, a in here:
         d.compile(signature(a))
     if proc is not None:
-        (proc.join if hasattr(proc, "join") else proc.wait)()
+        proc.wait()
 
 
 #: Options for kernels that allocate no array and return none (the chip walk, the line cut,

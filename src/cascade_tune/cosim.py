@@ -188,7 +188,7 @@ def _compile_first(args, sweep_args) -> None:
     with compile_lock():
         if is_cached(_cosim_loop):  # compiled by another process while this one waited
             return
-        compile_parallel(*_first_calls(args, sweep_args))
+        compile_parallel(_first_calls(args, sweep_args))
         _cosim_loop.compile(signature(args))
 
 
@@ -230,39 +230,40 @@ def _compile_for(experiment: Experiment, locked) -> None:
             pass
 
 
-def _first_calls(args, sweep_args) -> tuple[list, list]:
-    """The compiled calls of a co-simulation, as ``(dispatcher, argument values)`` in two
-    lists of similar compile time: the compiled engine's step and both drives (~17 s of one
-    core), and the checks, the block end, the pre-cut and the shapely engine's step (~12 s;
-    then the loop itself, ~7 s). The callees' arguments are the expressions of
-    their calls in :func:`_cosim_loop` on step 0 (only their numba types matter; a call here
-    that no longer matches the loop's only costs time, and a test compares them)."""
+def _first_calls(args, sweep_args) -> list:
+    """The compiled calls of a co-simulation, as ``(dispatcher, argument values)``, the
+    largest compile first (of one core, serial, on an empty cache: the compiled engine's step
+    ~8.5 s, the block end ~6.5 s, a drive ~6 s, the pre-cut ~4.5 s, the shapely engine's
+    step ~1 s, the checks ~0.5 s; then the loop itself, ~4.5 s). The callees' arguments are
+    the expressions of their calls in :func:`_cosim_loop` on step 0 (only their numba types
+    matter; a call here that no longer matches the loop's only costs time, and a test
+    compares them); the two drives' calls, of the same types, are one."""
     a = dict(zip(_LOOP_PARAMS, args, strict=True))
     k = 0
     tx = ty = 0.0  # the TCP, float64 in the loop
     zk = a["zr"][k]
-    here = [(stock_step, (k, tx, ty, zk, a["psi"][k], a["spin"][k], a["iv"], a["cnt"],
-                          a["gp"], a["zb"], a["zt"], a["ap_fixed"], a["phi0"],
-                          a["r_tooth"], a["coef"], a["H"][k], a["FT"][k], a["first"],
-                          a["last"], a["depth"], np.cos(a["phi0"]), np.sin(a["phi0"])))]
-    for ax in "XY":
-        here.append((axis_step, (k, a["x" + ax], a["cs" + ax], a[ax.lower() + "r"][k],
-                                 a["v" + ax.lower() + "r"][k], 0.0,
-                                 *(a[p + ax] for p in ("pk", "J", "k", "d", "Phi", "G0",
-                                                       "G1", "cp", "w")),
-                                 a["rec" + ax][k])))
-    here.append((tooth_directions, (a["phi0"],)))
     fl = 0  # the flags stock_step returns, int64
-    there = [(check_step, (k, tx, ty, zk, zk, a["mode"][k], a["iv"], a["cnt"], a["gp"],
-                           a["zb"], a["zt"], a["ap_fixed"], 0.0, fl)),
-             (end_block, (a["iv"], a["cnt"], a["gp"], a["tcp"][:, 0], a["tcp"][:, 1],
-                          a["psi"], k, k + 1, a["phi0"], a["r_tooth"], a["first"],
-                          a["last"], a["carry"], a["depth"], a["split"])),
-             (sweep_disc, sweep_args),
-             (process_step, (tx, ty, a["psi"][k], a["spin"][k], a["seg"], a["bin_ptr"],
-                             a["bin_seg"], a["core"], a["wpar"], a["phi0"], a["r_tooth"],
-                             a["coef"], a["a_p"], a["H"][k], a["FT"][k], a["touched"]))]
-    return here, there
+    ax = "X"
+    return [
+        (stock_step, (k, tx, ty, zk, a["psi"][k], a["spin"][k], a["iv"], a["cnt"], a["gp"],
+                      a["zb"], a["zt"], a["ap_fixed"], a["phi0"], a["r_tooth"], a["coef"],
+                      a["H"][k], a["FT"][k], a["first"], a["last"], a["depth"],
+                      np.cos(a["phi0"]), np.sin(a["phi0"]))),
+        (end_block, (a["iv"], a["cnt"], a["gp"], a["tcp"][:, 0], a["tcp"][:, 1], a["psi"], k,
+                     k + 1, a["phi0"], a["r_tooth"], a["first"], a["last"], a["carry"],
+                     a["depth"], a["split"])),
+        (axis_step, (k, a["x" + ax], a["cs" + ax], a[ax.lower() + "r"][k],
+                     a["v" + ax.lower() + "r"][k], 0.0,
+                     *(a[p + ax] for p in ("pk", "J", "k", "d", "Phi", "G0", "G1", "cp", "w")),
+                     a["rec" + ax][k])),
+        (sweep_disc, sweep_args),
+        (process_step, (tx, ty, a["psi"][k], a["spin"][k], a["seg"], a["bin_ptr"],
+                        a["bin_seg"], a["core"], a["wpar"], a["phi0"], a["r_tooth"],
+                        a["coef"], a["a_p"], a["H"][k], a["FT"][k], a["touched"])),
+        (check_step, (k, tx, ty, zk, zk, a["mode"][k], a["iv"], a["cnt"], a["gp"], a["zb"],
+                      a["zt"], a["ap_fixed"], 0.0, fl)),
+        (tooth_directions, (a["phi0"],)),
+    ]
 
 
 def _no_window():
