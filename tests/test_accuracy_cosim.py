@@ -12,6 +12,7 @@ import pytest
 
 import cascade_tune as cst
 from cascade_tune.cli import main
+from cascade_tune.errors import ArgumentError
 from cascade_tune.process import Workpiece
 from cascade_tune.process.accuracy import (
     accuracy_summary,
@@ -124,6 +125,15 @@ def test_summary_leaves_out_what_it_is_not_asked_for(short_run):
     same = {k for k in full if k not in dropped and k != "warnings"}
     assert {k: full[k] for k in same} == {k: lean[k] for k in same}
     assert summarize(short_run, spectra=False) == full
+    # methods=("peaks",) (the hypothesis study): the Hilbert envelope's keys only are left out
+    peaks = summarize(short_run, spectra=False, methods=("peaks",))
+    hil = {k for k in full if ".hilbert." in k}
+    assert hil and not hil & set(peaks)
+    same = {k for k in full if k not in hil and k != "warnings"}
+    assert {k: full[k] for k in same} == {k: peaks[k] for k in same}
+    for bad in ("peaks", ("peak",)):
+        with pytest.raises(ArgumentError, match="methods"):
+            summarize(short_run, methods=bad)
 
 
 def test_workpiece_is_saved_and_loaded(short_run, tmp_path):

@@ -116,6 +116,11 @@ def result_warnings(result, section: str | None = "A") -> list[str]:
 
 
 
+#: The envelope methods of :func:`envelope_spectrum` (and :func:`summarize`): the paper's
+#: peak envelope, and the Hilbert envelope of a band-pass around the carrier.
+ENVELOPE_METHODS = ("peaks", "hilbert")
+
+
 def envelope_spectrum(result, axis: str, segment: slice, method: str = "peaks",
                       f_ref: float | None = None,
                       band: tuple[float, float] | None = None) -> signals.EnvelopeSpectrum:
@@ -132,7 +137,7 @@ def envelope_spectrum(result, axis: str, segment: slice, method: str = "peaks",
     acc = np.asarray(result[f"{axis}.a_table"], dtype=float)
     t0 = float(result.t[0])
     seg = (float(result.t[segment][0]) - t0, float(result.t[segment][-1]) - t0)
-    if method not in ("peaks", "hilbert"):
+    if method not in ENVELOPE_METHODS:
         raise ArgumentError("envelope_spectrum", "method",
                             f"must be 'peaks' or 'hilbert', got {method!r}")
     fc = f_ref if f_ref is not None else carrier_frequency(acc[segment], fs)
@@ -159,6 +164,7 @@ def summarize(
     spectra: bool = True,
     accuracy: bool = True,
     chatter: bool = True,
+    methods: Sequence[str] = ENVELOPE_METHODS,
 ) -> dict:
     """A compact summary of a co-simulation: envelope spectra, line amplitudes, RMS, forces.
 
@@ -261,11 +267,19 @@ def summarize(
     chatter : bool, default True
         Include the ``chatter.*`` keys (an analysis that reads only the spectra leaves them
         out).
+    methods : sequence of str, default :data:`ENVELOPE_METHODS` (both)
+        The envelope methods whose ``{ax}.{m}.*`` keys are computed (an analysis that reads
+        only the paper's ``"peaks"`` envelope, the hypothesis study, leaves ``"hilbert"``
+        out: a third of the summary's time).
 
     Returns
     -------
     dict
     """
+    bad = [m for m in methods if m not in ENVELOPE_METHODS]
+    if bad or isinstance(methods, str):
+        raise ArgumentError("summarize", "methods",
+                            f"must be a sequence of {ENVELOPE_METHODS}, got {methods!r}")
     r = result
     fs = 1.0 / r.dt
     seg, label = segment(r, section, window)
@@ -311,7 +325,7 @@ def summarize(
             b = None
             warnings.append(f"{ax}.hilbert: {e}")
         out[f"{ax}.hilbert_band"] = None if b is None else [float(v) for v in b]
-        for m in (("peaks", "hilbert") if engaged else ()):
+        for m in (methods if engaged else ()):
             if m == "hilbert" and b is None:
                 continue
             try:

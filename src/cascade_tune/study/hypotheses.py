@@ -467,10 +467,11 @@ def _summaries(exp, h: Hypothesis, kvs, max_workers, window, executor=None, shar
     missing = [i for i, d in enumerate(done) if d is None]
     if not missing:
         return e, done, errors
-    # the study reads the spectra only: no accuracy or chatter keys (the cut's, not the line's)
+    # the study reads the peak envelope's spectra only: no Hilbert envelope, no accuracy or
+    # chatter keys (the cut's, not the line's)
     an = functools.partial(summarize, section=h.section, tol_hz=TOL_HZ,
                            extra_lines_hz=(paper.MOTOR_RESONANCE_HZ,), accuracy=False,
-                           chatter=False)
+                           chatter=False, methods=("peaks",))
     res = sweep(e, kv=[kvs[i] for i in missing], analyse=an, max_workers=max_workers,
                 executor=executor)
     for i, s, err in zip(missing, res.summaries, res.errors, strict=True):
