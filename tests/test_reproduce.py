@@ -86,6 +86,9 @@ def test_rows_carry_only_the_vocabulary_and_inputs_read_input(sabotaged):
     for name in ("fig7_time_envelope.png", "fig8_envelope_spectrum_x.png",
                  "fig9_kv_trend.png"):
         assert (out / name).stat().st_size > 10_000
+    # report.json names its figures relative to itself: every one is there
+    assert d["figures"] and [Path(f).name for f in rep.figures] == d["figures"]
+    assert all((out / f).is_file() for f in d["figures"])
 
 
 def test_identical_kv_variants_give_no_trend(sabotaged):

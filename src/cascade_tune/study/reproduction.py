@@ -385,8 +385,11 @@ def _reproduce(outdir: Path, quick, experiment, kv_factors, workers, executor, f
     rep.timing["total"] = time.perf_counter() - t_all
     with atomic_write(outdir / "report.md") as fh:
         fh.write(rep.markdown())
+    d = rep.as_dict()
+    # the figures by name, next to report.json: this folder is renamed when the run ends
+    d["figures"] = [Path(f).name for f in rep.figures]
     with atomic_write(outdir / "report.json") as fh:
-        fh.write(json.dumps(rep.as_dict(), indent=1, default=_num))
+        fh.write(json.dumps(d, indent=1, default=_num))
     return rep
 
 
