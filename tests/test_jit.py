@@ -213,6 +213,12 @@ def test_an_early_compile_is_taken_once_it_holds_the_lock(monkeypatch):
     child.join()
     child.join()  # reaped: no error
 
+    monkeypatch.setattr(_early, "_child", lambda experiment, w: time.sleep(1.0))
+    _early.start("paper_2022")  # still on its way to the lock: taken, not forked again
+    child = _early.take(timeout=0.05)
+    assert isinstance(child, _early._Child)
+    child.join()
+
     monkeypatch.setattr(_early, "_child", lambda experiment, w: None)  # ends at once
     _early.start("paper_2022")
     assert _early.take() is None and _early._started is None

@@ -99,11 +99,12 @@ class _Child:
             pass
 
 
-def take(timeout: float = 30.0):
-    """The child :func:`start` began, once it holds the compile lock (a co-simulation of this
-    process then waits for its compile and loads the cache); None when there is none or it
+def take(timeout: float = 5.0):
+    """The child :func:`start` began (a co-simulation of this process then waits for its
+    compile under the compile lock and loads the cache); None when there is none or it
     ended without compiling (cached already, or the experiment did not load). Waits at most
-    ``timeout`` s for the lock (the child's imports take ~1-2 s)."""
+    ``timeout`` s for it to hold the lock (its imports take ~1-2 s; another process'
+    compile may hold the lock longer: the child is then returned, still waiting)."""
     global _started
     if _started is None:
         return None
@@ -113,14 +114,13 @@ def take(timeout: float = 30.0):
     _started = None
     try:
         ready, _, _ = select.select([r], [], [], timeout)
-        got = os.read(r, 1) if ready else b""
+        got = os.read(r, 1) if ready else None  # None: on its way to the lock
     finally:
         os.close(r)
-    if got != b"1":  # ended (EOF) or still importing after `timeout`
-        if not got:
-            try:
-                os.waitpid(pid, os.WNOHANG)
-            except ChildProcessError:
-                pass
+    if got == b"":  # ended without the lock: nothing compiles there
+        try:
+            os.waitpid(pid, os.WNOHANG)
+        except ChildProcessError:
+            pass
         return None
     return _Child(pid)
