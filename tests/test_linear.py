@@ -376,3 +376,27 @@ def test_block_algebra_equals_control_interconnect(machine, rigid):
     with pytest.raises(ValueError, match="connected to nothing"):
         spec = lin._specs["speed_open"]
         _connect([lin._blocks[b] for b in spec.blocks], spec.inputs, spec.outputs, ())
+
+
+@pytest.mark.parametrize("zeta", [0.005, 0.03, 0.1, 0.3, 0.6])
+def test_refined_peak_finds_the_analytic_resonance(zeta, monkeypatch):
+    """refined_peak on a second-order system H = 1 / (1 - r^2 + 2 j zeta r), r = w / w_n:
+    the peak lies at w_n sqrt(1 - 2 zeta^2) with |H| = 1 / (2 zeta sqrt(1 - zeta^2))
+    (textbook, e.g. Ogata, Modern Control Engineering, Sect. 7-2). The successive parabolas
+    reach it to round-off; a kinked (non-smooth) maximum is left to the bounded scalar
+    search and found as well."""
+    from cascade_tune import margins as M
+
+    found = []
+    orig = M._parabolic_max
+    monkeypatch.setattr(M, "_parabolic_max", lambda *a, **k: found.append(orig(*a, **k))
+                        or found[-1])
+    wn = 2 * np.pi * 40.0
+    r = M.refined_peak(lambda w: 1.0 / (1.0 - (w / wn) ** 2 + 2j * zeta * w / wn),
+                       (1.0, 150.0))
+    assert found[-1] is not None  # smooth: the parabolas
+    assert r.frequency_hz == pytest.approx(40.0 * np.sqrt(1 - 2 * zeta**2), rel=1e-7)
+    assert r.peak == pytest.approx(1 / (2 * zeta * np.sqrt(1 - zeta**2)), rel=1e-12)
+    rt = M.refined_peak(lambda w: 2.0 - np.abs(np.log(w / (2 * np.pi * 33.3))), (1.0, 150.0))
+    assert found[-1] is None  # a kink: the scalar search
+    assert rt.frequency_hz == pytest.approx(33.3, rel=1e-6) and rt.peak == pytest.approx(2.0)

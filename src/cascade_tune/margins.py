@@ -368,6 +368,39 @@ def resonance_from_response(omega, H, f_range=None) -> Resonance:
     return Resonance(f_hz, peak, peak / m0 if m0 > 0 else math.nan)
 
 
+def _parabolic_max(g, lo: float, x: float, hi: float, gx: float, xatol: float,
+                   shrink: float = 100.0, max_iter: int = 8):
+    """Maximum ``(x*, g(x*))`` of a smooth ``g`` (vectorised) near ``x``, ``lo < x < hi`` with
+    ``g(x)`` (``gx``) the largest of the three grid values: successive parabolic
+    interpolation (the vertex of the parabola through three equally spaced points, e.g.
+    Press et al., *Numerical Recipes*, 3rd ed., Sect. 10.3), each on a stencil ``shrink``
+    times narrower around the last vertex, one vectorised call of ``g`` per step, until the
+    stencil is below ``xatol`` or the three values differ by round-off only (then they are
+    no longer concave, and the last vertex is as precise as ``g`` itself). The vertex error
+    of a stencil of half-width ``h`` is ``O(h^2)`` of ``h`` for a smooth maximum, so every
+    step gains about the factor ``shrink``. None when the grid's own three points are not
+    concave, a vertex leaves its stencil or ``(lo, hi)``, or the result is below ``gx``: not
+    a smooth single maximum at this scale (the caller then searches as before)."""
+    h = min(x - lo, hi - x)
+    c = x
+    for it in range(max_iter):
+        y0, y1, y2 = g(np.array([c - h, c, c + h]))
+        den = y0 - 2.0 * y1 + y2
+        if not den < 0.0 or not math.isfinite(den):
+            if it == 0:  # not concave on the grid's own scale
+                return None
+            break  # the differences are down to round-off: the last vertex is as good
+        v = c + 0.5 * h * (y0 - y2) / den
+        if not lo < v < hi or abs(v - c) > h:
+            return None
+        c = v
+        if h < xatol:
+            break
+        h /= shrink
+    gc = float(g(np.array([c]))[0])
+    return (c, gc) if gc >= gx else None
+
+
 def refined_peak(fresp, f_range, omega=None, xatol: float = 1e-9, mag=None) -> Resonance:
     """Peak of ``|fresp(omega)|`` in ``f_range`` Hz for a response that can be evaluated at
     any frequency: the grid maximum (``omega``, default 600 log-spaced points over the
@@ -385,11 +418,17 @@ def refined_peak(fresp, f_range, omega=None, xatol: float = 1e-9, mag=None) -> R
     mag = np.abs(fresp(w)) if mag is None else np.asarray(mag, float)[idx]
     i = int(np.argmax(mag))
     if 0 < i < len(w) - 1:
-        res = scipy.optimize.minimize_scalar(
-            lambda lw: -np.log(np.abs(fresp(np.array([math.exp(lw)]))[0])),
-            bounds=(math.log(w[i - 1]), math.log(w[i + 1])), method="bounded",
-            options={"xatol": xatol})
-        w_pk, m_pk = math.exp(res.x), math.exp(-res.fun)
+        def g(lw):  # log |fresp| over log omega, vectorised
+            return np.log(np.abs(fresp(np.exp(lw))))
+
+        lo_w, hi_w = math.log(w[i - 1]), math.log(w[i + 1])
+        found = _parabolic_max(g, lo_w, math.log(w[i]), hi_w, math.log(mag[i]), xatol)
+        if found is None:  # not a smooth single maximum there: the bounded scalar search
+            res = scipy.optimize.minimize_scalar(lambda lw: -g(np.array([lw]))[0],
+                                                 bounds=(lo_w, hi_w), method="bounded",
+                                                 options={"xatol": xatol})
+            found = (float(res.x), -float(res.fun))
+        w_pk, m_pk = math.exp(found[0]), math.exp(found[1])
     else:
         w_pk, m_pk = w[i], mag[i]
     m0 = mag[0]
