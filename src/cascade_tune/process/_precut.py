@@ -153,12 +153,12 @@ def sweep_disc(iv, cnt, gp, zb, zt, ap_fixed, x, y, z, k0, k1, R, tol):
         for q in range(max(pts.size - 1, 1)):
             a = pts[q]
             b = pts[q + 1] if pts.size > 1 else a
-            if not _capsule_family(iv, cnt, lay, 0, int(gp[3]), gp[1], s, ph, cap,
-                                   x[a], y[a], x[b], y[b], R):
-                return False
-            if not _capsule_family(iv, cnt, lay, 1, int(gp[4]), gp[0], s, ph, cap,
-                                   y[a], x[a], y[b], x[b], R):
-                return False
+            for fam in range(2):  # a loop index, not a literal: one compile of the callee
+                u_a, v_a, u_b, v_b = ((x[a], y[a], x[b], y[b]) if fam == 0 else
+                                      (y[a], x[a], y[b], x[b]))
+                if not _capsule_family(iv, cnt, lay, fam, int(gp[3 + fam]), gp[1 - fam], s,
+                                       ph, cap, u_a, v_a, u_b, v_b, R):
+                    return False
     return True
 
 

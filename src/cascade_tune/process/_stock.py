@@ -509,8 +509,9 @@ def point_in_material(iv, cnt, gp, lay, px, py):
     if (n_i == 0 or _find(iv, lay, 0, i, n_i, px) < 0) and (
             n_j == 0 or _find(iv, lay, 0, i + 1, n_j, px) < 0):
         return False
-    inside, _, _ = _strip_reach(iv, cnt, lay, 0, i, nl, px, 1.0, py, 0.0, v0, s, ph,
-                                0.0, s, 0.0, s)
+    # family 0 as np.int64, not the literal 0: numba would compile the callee for it apart
+    inside, _, _ = _strip_reach(iv, cnt, lay, np.int64(0), i, nl, px, 1.0, py, 0.0, v0, s,
+                                ph, 0.0, s, 0.0, s)
     return inside
 
 
