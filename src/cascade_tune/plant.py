@@ -345,7 +345,9 @@ def _outputs(x, pk, N, y):
 
     Motor-encoder position ``x_m = r theta_0``, table position and speed ``r theta_table``,
     ``r omega_table``, motor torque (corrected eq. 10). Analytic in ``x`` like
-    :func:`_derivative` (its Jacobian :func:`output_matrices` is a complex step).
+    :func:`_derivative` (its Jacobian :func:`output_matrices` is a complex step). Plain
+    Python: the torque by ``_torque``'s Python function, the same formula, so that the
+    complex step compiles no complex version of it (~1 s of a first linear model).
     """
     r = pk[PK.r]
     it = 2 + int(pk[PK.i_table])
@@ -355,7 +357,7 @@ def _outputs(x, pk, N, y):
     y[3] = r * x[2]
     y[4] = r * x[it]
     y[5] = r * x[it + N]
-    y[6] = _torque(pk[PK.p], pk[PK.L_d], pk[PK.L_q], pk[PK.psi_pm], x[0], x[1])
+    y[6] = _torque.py_func(pk[PK.p], pk[PK.L_d], pk[PK.L_q], pk[PK.psi_pm], x[0], x[1])
 
 
 def axis_nlsys(plant: AxisPlant, name: str = "axis_plant"):
