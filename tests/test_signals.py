@@ -409,3 +409,19 @@ def test_hann_kernel_closed_form_is_the_window_dtft():
         assert S._kernel_mag(w, n, nu) == pytest.approx(direct, abs=1e-12)
     assert S._kernel_mag(w, n, 0.0) == pytest.approx(1.0)
     assert S._kernel_mag(w, n, 2.0) == pytest.approx(0.0, abs=1e-12)  # Hann's first null
+
+
+def test_named_windows_are_computed_once_per_length_and_read_only():
+    """amplitude_spectrum's named window comes from a cache per (window, length): the same
+    samples as scipy's periodic window, shared and read-only (a caller cannot change the next
+    spectrum's window)."""
+    import scipy.signal as sps
+
+    from cascade_tune.signals import _window_array
+
+    w = _window_array("hann", 1001)
+    np.testing.assert_array_equal(w, sps.get_window("hann", 1001, fftbins=True))
+    assert _window_array("hann", 1001) is w and not w.flags.writeable
+    with pytest.raises(ValueError):
+        w[0] = 1.0
+    assert _window_array(("kaiser", 8.0), 1001) is not w

@@ -129,14 +129,23 @@ def _check_spectrum(f: ArrayLike, a: ArrayLike) -> tuple[FloatArray, FloatArray,
 
 
 def _window_array(window: WindowSpec, n: int) -> FloatArray:
-    """Window samples for an ``n``-point DFT (periodic, "DFT-even" form [Har78])."""
+    """Window samples for an ``n``-point DFT (periodic, "DFT-even" form [Har78]); a named
+    window is computed once per length (read-only: a study's summaries take the same ones
+    hundreds of times, 1.4 ms each for the Hann window of a 55 000-sample record)."""
     if isinstance(window, str | tuple):
-        return np.asarray(sps.get_window(window, n, fftbins=True), dtype=float)
+        return _named_window_of(window, n)
     w = np.asarray(window, dtype=float)
     if w.shape != (n,):
         raise InputError(f"an array window must have the signal's length {n}, got {w.shape}")
     if not np.all(np.isfinite(w)) or w.sum() <= 0:
         raise InputError("an array window must be finite with a positive sum")
+    return w
+
+
+@functools.lru_cache(maxsize=16)
+def _named_window_of(window: str | tuple, n: int) -> FloatArray:
+    w = np.asarray(sps.get_window(window, n, fftbins=True), dtype=float)
+    w.flags.writeable = False
     return w
 
 
