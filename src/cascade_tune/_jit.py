@@ -140,9 +140,9 @@ def _compile_taken(calls, taken, quiet: bool) -> None:
     index of the next one) until none is left; ``quiet``: a helper, whose errors are left
     to the caller's own compile."""
     if quiet:
-        import signal
+        from .sweeps import _quiet_sigint
 
-        signal.signal(signal.SIGINT, lambda *_: os._exit(130))  # Ctrl-C: the parent reports
+        _quiet_sigint()  # Ctrl-C: the parent reports it
     while True:
         with taken.get_lock():
             i = taken.value
