@@ -243,7 +243,6 @@ def _first_calls(args, sweep_args) -> list:
     tx = ty = 0.0  # the TCP, float64 in the loop
     zk = a["zr"][k]
     fl = 0  # the flags stock_step returns, int64
-    ax = "X"
     return [
         (stock_step, (k, tx, ty, zk, a["psi"][k], a["spin"][k], a["iv"], a["cnt"], a["gp"],
                       a["zb"], a["zt"], a["ap_fixed"], a["phi0"], a["r_tooth"], a["coef"],
@@ -252,10 +251,9 @@ def _first_calls(args, sweep_args) -> list:
         (end_block, (a["iv"], a["cnt"], a["gp"], a["tcp"][:, 0], a["tcp"][:, 1], a["psi"], k,
                      k + 1, a["phi0"], a["r_tooth"], a["first"], a["last"], a["carry"],
                      a["depth"], a["split"])),
-        (axis_step, (k, a["x" + ax], a["cs" + ax], a[ax.lower() + "r"][k],
-                     a["v" + ax.lower() + "r"][k], 0.0,
-                     *(a[p + ax] for p in ("pk", "J", "k", "d", "Phi", "G0", "G1", "cp", "w")),
-                     a["rec" + ax][k])),
+        (axis_step, (k, a["xX"], a["csX"], a["xr"][k], a["vxr"][k], 0.0,
+                     *(a[p + "X"] for p in ("pk", "J", "k", "d", "Phi", "G0", "G1", "cp", "w")),
+                     a["recX"][k])),
         (sweep_disc, sweep_args),
         (process_step, (tx, ty, a["psi"][k], a["spin"][k], a["seg"], a["bin_ptr"],
                         a["bin_seg"], a["core"], a["wpar"], a["phi0"], a["r_tooth"],
