@@ -270,7 +270,7 @@ def summarize(
     methods : sequence of str, default :data:`ENVELOPE_METHODS` (both)
         The envelope methods whose ``{ax}.{m}.*`` keys are computed (an analysis that reads
         only the paper's ``"peaks"`` envelope, the hypothesis study, leaves ``"hilbert"``
-        out: a third of the summary's time).
+        out: about half of the summary's time).
 
     Returns
     -------
