@@ -235,3 +235,30 @@ def test_an_early_compile_ends_at_once_when_compiled_or_the_input_is_bad(monkeyp
         monkeypatch.setattr(_jit, "is_cached", lambda d, c=cached: c)  # seen by the fork
         _early.start(spec)
         assert _early.take(timeout=60.0) is None, spec
+
+
+def test_interpreted_kernel_is_the_compiled_one_and_compiles_nothing():
+    """The Jacobian's batched complex step runs the plant kernel in Python: the same values
+    as the compiled kernel, and no complex signature compiled (~2.7 s of every first
+    ``load_experiment``, which checks the step against the friction)."""
+    import numpy as np
+
+    import cascade_tune as cst
+    from cascade_tune import plant as pl
+
+    p = pl.axis_plant(cst.load_machine("dnm500").axes["x"])
+    n = p.n_states
+    before = set(pl._derivative.signatures)
+    A, B = pl.linear_matrices(p, np.linspace(-1, 1, n))
+    pl.output_matrices(p)
+    assert not any("complex" in str(s) for s in set(pl._derivative.signatures) - before)
+    rng = np.random.default_rng(0)
+    f = _jit.interpreted(pl._derivative)
+    assert f is _jit.interpreted(pl._derivative)  # built once
+    for _ in range(20):
+        x = rng.normal(size=n) * np.r_[5, 5, np.ones(p.n_mass), 50 * np.ones(p.n_mass)]
+        u = rng.normal(size=3) * [100, 100, 500]
+        ref, out = np.empty(n), np.empty(n)
+        pl._derivative(x, u, p.pk, p.J, p.k, p.d, ref)
+        f(x, u, p.pk, p.J, p.k, p.d, out)
+        np.testing.assert_allclose(out, ref, rtol=1e-14, atol=1e-14 * np.max(np.abs(ref)))

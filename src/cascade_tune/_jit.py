@@ -19,17 +19,19 @@ the same kernels at the same time: the second waits and loads the first one's ca
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import importlib
 import os
 import threading
+import types
 from pathlib import Path
 
 import numba
 from numba import njit
 
 __all__ = ["njit", "cache_dir", "KERNEL_SOURCES", "signature", "is_cached",
-           "compile_lock", "compile_parallel"]
+           "compile_lock", "compile_parallel", "interpreted"]
 
 #: Files whose compiled functions call each other (relative to the package).
 KERNEL_SOURCES = ("motor.py", "plant.py", "filters.py", "drive.py", "cosim.py",
@@ -76,6 +78,22 @@ def is_cached(dispatcher) -> bool:
         return Path(dispatcher._cache._cache_file._index_path).exists()
     except AttributeError:  # no cache (NUMBA_DISABLE_JIT, another numba layout): say yes
         return True
+
+
+@functools.cache
+def interpreted(dispatcher):
+    """The Python function of a compiled ``dispatcher``, in which every compiled function it
+    calls is itself :func:`interpreted` (recursively): the same equations, run by the
+    interpreter. For values that numba would compile a new signature for only to run once
+    (a batched complex step on complex 2-D arrays, :func:`cascade_tune.plant.linear_matrices`:
+    ~2.7 s of compile saved where an experiment is first checked). Names are looked up in a
+    copy of the function's module globals, taken at the first call."""
+    f = dispatcher.py_func
+    env = dict(f.__globals__)
+    for name in f.__code__.co_names:
+        if isinstance(env.get(name), numba.core.registry.CPUDispatcher):
+            env[name] = interpreted(env[name])
+    return types.FunctionType(f.__code__, env, f.__name__, f.__defaults__, f.__closure__)
 
 
 _LOCK = threading.RLock()

@@ -44,7 +44,7 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from ._jit import njit
+from ._jit import interpreted, njit
 from .mechanics import Chain, axis_chain
 from .motor import _di_dq, _torque
 from .params import G_GRAVITY, Axis
@@ -162,8 +162,12 @@ def _tanh(z):
 
     In compiled code the real version is :func:`_tanh_real` and the complex one
     ``cmath.tanh`` (numba's ``np.tanh`` drops the tiny imaginary part of a complex step and
-    overflows to NaN for large real parts), so :func:`_derivative` runs on both.
+    overflows to NaN for large real parts), so :func:`_derivative` runs on both. In Python
+    an array goes to numpy's ``tanh`` (C99 ``ctanh``: ``Im tanh(a + ib) = tan b / (1 +
+    (1 + tan^2 b) sinh^2 a)``, exact for a tiny ``b`` at any ``a``), the batched complex step.
     """
+    if isinstance(z, np.ndarray):
+        return np.tanh(z)
     return cmath.tanh(z) if isinstance(z, complex) else _tanh_real.py_func(z)
 
 
@@ -211,10 +215,12 @@ def _derivative(x, u, pk, J, k, d, out):
 
 
 def derivative(plant: AxisPlant, x, u) -> np.ndarray:
-    """``dx/dt`` of the axis plant (Python entry to the compiled kernel)."""
+    """``dx/dt`` of the axis plant: the kernel :func:`_derivative`, run by the interpreter
+    (:func:`cascade_tune._jit.interpreted`; ~10 µs a call, and no compile of a stand-alone
+    version, ~1 s, in each process that finds an operating point)."""
     out = np.empty(plant.n_states)
-    _derivative(np.asarray(x, float), np.asarray(u, float), plant.pk, plant.J, plant.k,
-                plant.d, out)
+    interpreted(_derivative)(np.asarray(x, float), np.asarray(u, float), plant.pk, plant.J,
+                             plant.k, plant.d, out)
     return out
 
 
@@ -229,17 +235,16 @@ def _complex_step(fun, x0, n_out: int) -> np.ndarray:
 
     Exact to round-off for a function analytic in ``x`` (error ``O(h^2)`` with ``h = 1e-30``),
     unlike a finite difference, whose step trades truncation against cancellation.
-    ``fun(z, out)`` writes its ``n_out`` complex values into ``out``.
+    ``fun(z, out)`` writes its ``n_out`` complex values into ``out``; it is called once, on
+    all the steps at the same time: column ``j`` of the 2-D ``z`` is ``x0 + ih e_j``, and
+    ``out`` has a column per step (``fun`` written element-wise, as the kernels are, runs on
+    such arrays in Python: :func:`cascade_tune._jit.interpreted`).
     """
     x0 = np.asarray(x0, float)
-    Jac = np.empty((n_out, x0.size))
-    out = np.empty(n_out, complex)
-    for j in range(x0.size):
-        z = x0.astype(complex)
-        z[j] += 1j * _H_CS
-        fun(z, out)
-        Jac[:, j] = out.imag / _H_CS
-    return Jac
+    z = x0[:, None] + 1j * _H_CS * np.eye(x0.size)
+    out = np.empty((n_out, x0.size), complex)
+    fun(z, out)
+    return out.imag / _H_CS
 
 
 def linear_matrices(plant: AxisPlant, x0=None, friction: bool = True):
@@ -277,7 +282,8 @@ def linear_matrices(plant: AxisPlant, x0=None, friction: bool = True):
         pk[PK.F_c] = pk[PK.M_PF] = 0.0
     J, k, d = plant.J, plant.k, plant.d
     xu = np.concatenate([x0, np.zeros(3)])
-    Jac = _complex_step(lambda z, out: _derivative(z[:n], z[n:], pk, J, k, d, out), xu, n)
+    f = interpreted(_derivative)  # on complex 2-D arrays: no complex signature compiled
+    Jac = _complex_step(lambda z, out: f(z[:n], z[n:], pk, J, k, d, out), xu, n)
     return Jac[:, :n], Jac[:, n:]
 
 
@@ -319,7 +325,7 @@ def operating_point(plant: AxisPlant, v: float, F_L: float = 0.0) -> OperatingPo
             break
     else:
         raise ArithmeticError(f"operating_point: Newton did not converge at v = {v} m/s")
-    M = _torque(plant.pk[PK.p], plant.pk[PK.L_d], plant.pk[PK.L_q], plant.pk[PK.psi_pm],
+    M = _torque.py_func(plant.pk[PK.p], plant.pk[PK.L_d], plant.pk[PK.L_q], plant.pk[PK.psi_pm],
                 x[0], x[1])
     return OperatingPoint(x=x, u=u, torque=float(M), v=v)
 
