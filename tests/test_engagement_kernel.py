@@ -124,6 +124,22 @@ def test_agreement_check_can_fail(steel):
         _agree(c, r)
 
 
+def test_insertion_sort_equals_numpy_sort():
+    """The crossings of a line are sorted in place (``line_intervals``): empty, one, ties,
+    sorted, reversed and random rows."""
+    from cascade_tune.process._stock import _insertion_sort
+
+    rng = np.random.default_rng(5)
+    rows = [np.empty(0), np.array([3.0]), np.array([2.0, 1.0, 2.0, 1.0]),
+            np.arange(9.0), np.arange(9.0)[::-1].copy()]
+    rows += [rng.normal(size=m) for m in rng.integers(2, 40, 30)]
+    rows += [rng.integers(0, 4, 25).astype(float)]
+    for a in rows:
+        ref = np.sort(a)
+        _insertion_sort(a)
+        assert np.array_equal(a, ref)
+
+
 def test_subtract_equals_set_arithmetic():
     """Interval subtraction against set arithmetic on a grid; every end point keeps its
     slope (interval m: a, b, g_a, g_b at 4 m ..), the two new ones get the cut's."""

@@ -909,6 +909,20 @@ def run_process(k0, k1, x, y, z, psi, spin, mode, nblock, iv, cnt, gp, zb, zt, a
 
 
 @njit(cache=True)
+def _insertion_sort(a):
+    """Sort ``a`` in place, ascending (straight insertion, Knuth, TAOCP vol. 3, 5.2.1 S):
+    ``O(m^2)`` for the ``m`` crossings of one line with the part's edges, a handful, where
+    numba's ``np.sort`` costs ~2 s of compile."""
+    for i in range(1, a.size):
+        v = a[i]
+        j = i - 1
+        while j >= 0 and a[j] > v:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = v
+
+
+@njit(cache=True)
 def line_intervals(seg, gp, fam, nl, cap, iv_out, cnt_out):
     """Initial intervals of the lines of one family from the polygon edges ``seg`` (n, 4)
     (crossing-number rule, half-open in v). Returns False if a line needs more than ``cap``
@@ -947,7 +961,8 @@ def line_intervals(seg, gp, fam, nl, cap, iv_out, cnt_out):
         m = nx[i]
         if m % 2 == 1:
             m -= 1
-        row = np.sort(xs[i, :m])
+        row = xs[i, :m]
+        _insertion_sort(row)
         c = 0
         for q in range(0, m, 2):
             if row[q + 1] > row[q]:
