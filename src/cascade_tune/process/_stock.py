@@ -213,7 +213,11 @@ def cut_line(iv, cnt, lay, fam, i, lo, hi, cap):
 # ------------------------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
+# _clip_side, _clip_piece, _kink and _side_u are plain compiled callees, not inline="always":
+# numba's IR inlining typed and lowered each call site again (_clip_side sits 16 times in the
+# strip pass), ~2 s of a first compile; LLVM inlines them into their callers anyway (both jobs
+# bit-identical, equally fast).
+@njit(cache=True)
 def _clip_side(alpha, beta, t0, t1):
     """Restrict [t0, t1] to alpha + beta t >= 0 (empty: t0 > t1). The side is tested at both
     ends first: only a side that crosses the interval costs a division."""
@@ -234,7 +238,7 @@ def _clip_side(alpha, beta, t0, t1):
     return t0, t1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _clip_piece(eu, du, w0, dw, wa, wb, a0, a1, b0, b1, t0, t1):
     """Ray ``u = eu + du t``, ``w = w0 + dw t`` (w in strip units) against the convex piece
     between ``w = wa`` and ``w = wb`` whose left side runs from ``a0`` (at wa) to ``a1`` (at
@@ -250,7 +254,7 @@ def _clip_piece(eu, du, w0, dw, wa, wb, a0, a1, b0, b1, t0, t1):
     return t0, t1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _kink(a, ga, c, gc, s):
     """Where the side from ``u = a`` on one line (slope ``ga = du/dv`` there) to ``u = c`` on
     the next (slope ``gc``) turns: ``w`` in (0, 1) (strip units) at which the straight edges
@@ -272,7 +276,7 @@ def _kink(a, ga, c, gc, s):
     return w
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _side_u(a, ga, c, gc, wk, w, s):
     """``u`` at ``w`` of the side from ``a`` to ``c`` (turning at ``wk``, -1: straight)."""
     if wk < 0.0:
