@@ -11,7 +11,9 @@ else is derived from it, nothing is typed again:
   analytic (polynomials and ``tanh``), so ``Im f(x + i h e_j) / h`` is exact to round-off
   for any tiny ``h`` -- no finite-difference step to tune, and no hand-derived Jacobian to
   keep consistent. (Automatic differentiation would need a new dependency; a symbolic build
-  step a generated file to keep in sync.) A test compares it with ``control.linearize``;
+  step a generated file to keep in sync.) The kernel's Python function runs it, on a 2-D
+  complex array that holds every step at once (:func:`cascade_tune._jit.interpreted`: no
+  complex signature to compile). A test compares it with ``control.linearize``;
 * the discrete drive step (:func:`cascade_tune.drive._plant_step`) evaluates ``f`` itself and
   never the remainder ``f - A0 x - B0 u`` explicitly;
 * the steady state (:func:`operating_point`) is the root of ``f``'s current and speed rows.
