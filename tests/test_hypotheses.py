@@ -200,3 +200,24 @@ def test_tunes_made_ahead_are_the_ones_the_study_makes(monkeypatch):
     ahead = H._TUNED.pop(key)
     assert H.tuned_gains(exp, 0.3) == ahead  # computed here again: the same gains
     assert H.prefetch_tuned_gains(exp, [0.3]) is None  # cached: nothing to do
+
+
+def test_the_best_spectra_mark_the_runs_tooth_passing_frequency():
+    """The figure marks f_t and 2 f_t of the runs (a job with another spindle speed than the
+    paper's), not the paper's 66.33 Hz."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    f = np.linspace(0, 200, 401)
+    sp = {f"{ax}.peaks": {"f": f, "a": 1e-3 + np.exp(-((f - 19.4) / 0.5) ** 2)} for ax in "xy"}
+
+    def row(name, params, ratio):
+        return {"name": name, "parameters": params, "multiple_of_plausible": 1,
+                "line_above_floor": {"x": ratio, "y": None}, "kv": [1.0],
+                "amplitude_by_kv": {line_key(ax, "peaks", 19.4): [1.0] for ax in "xy"},
+                "_spectra": sp, "f_t_hz": 41.5}
+
+    fig = H.plot_best([row("clean model", {}, None), row("h", {"a": 1}, 4.0)], n=1)
+    xs = sorted({round(float(ln.get_xdata()[0]), 6) for ax in fig.axes for ln in ax.lines
+                 if ln.get_linestyle() in ("--", ":")})
+    assert xs == [41.5, 83.0]

@@ -533,6 +533,7 @@ def study_one(exp: Experiment, h: Hypothesis, kvs, *, dt_half=True, max_workers=
                                                           s[line_key(ax, "peaks", f)]
                                                           for s in sums]
                                for ax in "xy" for f in mid["lines_hz"]},
+           "f_t_hz": mid["f_t"],  # of the run at the tuned K_v (summarize: spindle angle)
            "wall_s": time.perf_counter() - t0}
     row["_spectra"] = mid["spectra"]
     return row
@@ -813,13 +814,14 @@ def best(rows: list[dict], n: int = 2) -> list[dict]:
 def plot_best(rows: list[dict], n: int = 2, fmax: float = 150.0):
     """Envelope spectra (section A, tuned K_v) of the clean model and the ``n`` best
     hypotheses (:func:`best`), axis X above Y, log amplitude, the 19.4 +- 1 Hz band, f_t and
-    2 f_t marked."""
+    2 f_t marked (the tooth passing frequency of the runs, ``f_t_hz``, not the paper's)."""
     import matplotlib.pyplot as plt
 
     clean = next((r for r in rows if not r["parameters"]), None)
     chosen = ([clean] if clean else []) + best(rows, n)
     fig, axes = plt.subplots(2, 1, figsize=(11, 8.5), sharex=True, layout="constrained")
-    f0, f_t = paper.MOTOR_RESONANCE_HZ, paper.TOOTH_PASSING_HZ
+    f0 = paper.MOTOR_RESONANCE_HZ
+    f_t = next((r["f_t_hz"] for r in chosen if r.get("f_t_hz")), None)
     for a, ax in zip(axes, "xy", strict=True):
         for r in chosen:
             sp = r["_spectra"][f"{ax}.peaks"]
@@ -830,7 +832,7 @@ def plot_best(rows: list[dict], n: int = 2, fmax: float = 150.0):
             a.semilogy(f[keep], amp[keep], lw=1.0, label=f"{r['name']} ({tag})")
         a.axvspan(f0 - TOL_HZ, f0 + TOL_HZ, color="tab:red", alpha=0.15,
                   label=f"{f0} +- {TOL_HZ:g} Hz (paper's motor resonance)")
-        for k, ls in ((1, "--"), (2, ":")):
+        for k, ls in ((1, "--"), (2, ":")) if f_t else ():
             a.axvline(k * f_t, color="0.3", ls=ls, lw=0.8,
                       label=f"{k} f_t = {k * f_t:.2f} Hz" if k > 1 else f"f_t = {f_t:.2f} Hz")
         a.set_ylabel("envelope amplitude / (m/s²)")
