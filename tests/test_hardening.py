@@ -16,6 +16,7 @@ import re
 import subprocess
 import sys
 import tomllib
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -502,12 +503,30 @@ def test_random_toml_values_into_the_experiment_loader(tmp_path_factory, line, v
     key = line.split("=")[0].strip()
     text = EXP_TEXT.replace(line, f"{key} = {_toml(value)}", 1)
     p = _exp(d, text)
-    try:
-        e = load_experiment(p)
-    except CascadeTuneError as err:
-        assert str(p) in str(err) or "g.ngc" in str(err) or "dnm500" in str(err)
-        return
+    # a value the loader takes with a warning (e.g. a warm-up longer than the program before
+    # the start, clipped) is a valid outcome: the warning, like an error, names the file
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always", cst.CascadeTuneWarning)
+        try:
+            e = load_experiment(p)
+        except CascadeTuneError as err:
+            assert str(p) in str(err) or "g.ngc" in str(err) or "dnm500" in str(err)
+            return
+    for w in seen:
+        if issubclass(w.category, cst.CascadeTuneWarning):
+            assert str(p) in str(w.message), w.message
     assert np.isfinite(e.setpoints.x).all()
+
+
+def test_a_clipped_warm_up_loads_with_a_warning_naming_the_file(tmp_path):
+    """The case the random values above found: ``warmup`` longer than the program before
+    section A is clipped, with a warning (not an error) that names the file and the key."""
+    line = next(ln for ln in _EXP_LINES if ln.startswith("warmup"))
+    p = _exp(tmp_path, EXP_TEXT.replace(line, "warmup = 4", 1))
+    with pytest.warns(cst.CascadeTuneWarning, match="cosim.warmup") as rec:
+        e = load_experiment(p)
+    assert str(p) in str(rec[0].message)
+    assert e.warmup <= e.t_start
 
 
 def test_no_unexpected_exception_type_escapes_on_a_bad_result_path():
