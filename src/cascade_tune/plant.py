@@ -327,8 +327,8 @@ def operating_point(plant: AxisPlant, v: float, F_L: float = 0.0) -> OperatingPo
             break
     else:
         raise ArithmeticError(f"operating_point: Newton did not converge at v = {v} m/s")
-    M = _torque.py_func(plant.pk[PK.p], plant.pk[PK.L_d], plant.pk[PK.L_q], plant.pk[PK.psi_pm],
-                x[0], x[1])
+    M = _torque.py_func(plant.pk[PK.p], plant.pk[PK.L_d], plant.pk[PK.L_q],
+                        plant.pk[PK.psi_pm], x[0], x[1])
     return OperatingPoint(x=x, u=u, torque=float(M), v=v)
 
 
